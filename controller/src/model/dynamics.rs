@@ -1,0 +1,160 @@
+//! Joint-space dynamics `B(q) q̈ + n(q, q̇) = τ` (eq. (3) of the paper): recursive Newton–Euler (RNEA),
+//! the composite-rigid-body algorithm (CRBA), gravity, and forward dynamics.
+//!
+//! Quantities are expressed in the base frame. Gravity enters RNEA as the base acceleration `−g`.
+
+use super::kinematics::forward_kinematics;
+use super::{Data, Matrix7, Model, Vector7, NJ};
+use nalgebra::{Matrix3, Vector3};
+
+/// Inverse dynamics τ = B(q) q̈ + n(q, q̇) by the recursive Newton–Euler algorithm.
+pub fn rnea(model: &Model, data: &mut Data, q: &Vector7, qd: &Vector7, qdd: &Vector7) -> Vector7 {
+    forward_kinematics(model, data, q);
+    let mut force = [Vector3::zeros(); NJ];
+    let mut moment = [Vector3::zeros(); NJ];
+    // Outward pass: angular velocity w, angular acceleration wd, acceleration a of the frame origin.
+    let mut w = Vector3::zeros();
+    let mut wd = Vector3::zeros();
+    let mut a = -model.gravity;
+    let mut p_prev = Vector3::zeros();
+    for i in 0..NJ {
+        let f = &data.o_m[i];
+        let r = f.p - p_prev;
+        a += wd.cross(&r) + w.cross(&w.cross(&r));
+        let z = f.r.column(2);
+        let zq = z * qd[i];
+        wd += w.cross(&zq) + z * qdd[i];
+        w += zq;
+        p_prev = f.p;
+        let link = &model.links[i];
+        let rc = f.r * link.com;
+        let ac = a + wd.cross(&rc) + w.cross(&w.cross(&rc));
+        // Euler's equation in link coordinates, rotated back to the base frame.
+        let wl = f.r.tr_mul(&w);
+        let wdl = f.r.tr_mul(&wd);
+        let n_local = link.inertia * wdl + wl.cross(&(link.inertia * wl));
+        force[i] = ac * link.mass;
+        // Moment about the frame origin of the link's own inertial wrench.
+        moment[i] = f.r * n_local + rc.cross(&force[i]);
+    }
+    // Inward pass: wrench transmitted by joint i, moments about the joint-i origin.
+    let mut tau = Vector7::zeros();
+    let mut f_child = Vector3::zeros();
+    let mut n_child = Vector3::zeros();
+    let mut p_child = data.o_m[NJ - 1].p;
+    for i in (0..NJ).rev() {
+        let p = data.o_m[i].p;
+        n_child = moment[i] + n_child + (p_child - p).cross(&f_child);
+        f_child += force[i];
+        p_child = p;
+        tau[i] = data.o_m[i].r.column(2).dot(&n_child);
+    }
+    tau
+}
+
+/// Coriolis, centrifugal and gravity torques n(q, q̇) = RNEA(q, q̇, 0).
+pub fn nonlinear_effects(model: &Model, data: &mut Data, q: &Vector7, qd: &Vector7) -> Vector7 {
+    rnea(model, data, q, qd, &Vector7::zeros())
+}
+
+/// Gravity torques g(q) = RNEA(q, 0, 0).
+pub fn gravity(model: &Model, data: &mut Data, q: &Vector7) -> Vector7 {
+    forward_kinematics(model, data, q);
+    let mut tau = Vector7::zeros();
+    let mut mass = 0.0;
+    let mut h = Vector3::zeros(); // first moment Σ m c of the links beyond joint i
+    for i in (0..NJ).rev() {
+        let f = &data.o_m[i];
+        let link = &model.links[i];
+        mass += link.mass;
+        h += (f.p + f.r * link.com) * link.mass;
+        tau[i] =
+            f.r.column(2)
+                .dot(&(h - f.p * mass).cross(&(-model.gravity)));
+    }
+    tau
+}
+
+/// The joint-space inertia matrix B(q) by the composite-rigid-body algorithm (symmetric).
+pub fn crba(model: &Model, data: &mut Data, q: &Vector7) -> Matrix7 {
+    forward_kinematics(model, data, q);
+    crba_from_frames(model, data)
+}
+
+/// CRBA from the frames of the last forward kinematics. The composite body of links i..7 is described by
+/// its mass, first moment h = Σ m c and rotational inertia about the base origin; its momentum for a unit
+/// rate of joint i, paired with the motion of joint j ≤ i, gives B_ji.
+pub(crate) fn crba_from_frames(model: &Model, data: &Data) -> Matrix7 {
+    let mut b = Matrix7::zeros();
+    let mut mass = 0.0;
+    let mut h = Vector3::zeros();
+    let mut jo = Matrix3::zeros();
+    // Moment arm term p_j × z_j of every joint.
+    let mut pz = [Vector3::zeros(); NJ];
+    for (j, pzj) in pz.iter_mut().enumerate() {
+        let f = &data.o_m[j];
+        *pzj = f.p.cross(&f.r.column(2));
+    }
+    for i in (0..NJ).rev() {
+        let f = &data.o_m[i];
+        let link = &model.links[i];
+        let c = f.p + f.r * link.com;
+        let ic = f.r * link.inertia * f.r.transpose();
+        mass += link.mass;
+        h += c * link.mass;
+        jo += ic + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * link.mass;
+        let z = f.r.column(2).into_owned();
+        let ang = jo * z - h.cross(&z.cross(&f.p));
+        let lin = z.cross(&(h - f.p * mass));
+        for j in 0..=i {
+            let v = data.o_m[j].r.column(2).dot(&ang) + pz[j].dot(&lin);
+            b[(j, i)] = v;
+            b[(i, j)] = v;
+        }
+    }
+    b
+}
+
+/// Forward dynamics q̈ = B(q)⁻¹ (τ − n(q, q̇)) by a Cholesky solve of the CRBA matrix.
+/// `None` when B is not positive definite (a non-finite state).
+pub fn forward_dynamics(
+    model: &Model,
+    data: &mut Data,
+    q: &Vector7,
+    qd: &Vector7,
+    tau: &Vector7,
+) -> Option<Vector7> {
+    let n = nonlinear_effects(model, data, q, qd);
+    let b = crba_from_frames(model, data);
+    let chol = b.cholesky()?;
+    let qdd = chol.solve(&(tau - n));
+    qdd.iter().all(|v| v.is_finite()).then_some(qdd)
+}
+
+/// Kinetic energy ½ q̇ᵀ B(q) q̇.
+pub fn kinetic_energy(model: &Model, data: &mut Data, q: &Vector7, qd: &Vector7) -> f64 {
+    0.5 * qd.dot(&(crba(model, data, q) * qd))
+}
+
+/// Potential energy −Σ m_i g·c_i (zero at the base origin).
+pub fn potential_energy(model: &Model, data: &mut Data, q: &Vector7) -> f64 {
+    forward_kinematics(model, data, q);
+    (0..NJ)
+        .map(|i| {
+            let f = &data.o_m[i];
+            let l = &model.links[i];
+            -l.mass * model.gravity.dot(&(f.p + f.r * l.com))
+        })
+        .sum()
+}
+
+/// Joint friction torque of Gaz et al. (2019) at joint velocities q̇ (zero when the model has none).
+pub fn friction_torque(model: &Model, qd: &Vector7) -> Vector7 {
+    match &model.friction {
+        None => Vector7::zeros(),
+        Some(f) => Vector7::from_fn(|i, _| {
+            let (p1, p2, p3) = (f[i].phi1, f[i].phi2, f[i].phi3);
+            p1 / (1.0 + (-p2 * (qd[i] + p3)).exp()) - p1 / (1.0 + (-p2 * p3).exp())
+        }),
+    }
+}

@@ -1,0 +1,483 @@
+//! The rigid-body model of a 7-joint serial arm, described by data.
+//!
+//! [`ModelDescription`] is the model file as written (TOML, read with serde); [`Model`] is the checked,
+//! derived description the algorithms use; [`Data`] is the scratch space of one evaluation. The split
+//! follows Pinocchio's `Model` / `Data`. The algorithms are free functions of both, named after the
+//! textbook (Siciliano et al. 2009, Featherstone 2008):
+//!
+//! - [`forward_kinematics`], [`tcp_jacobian`], [`tcp_jdot_qdot`] ([`kinematics`] module);
+//! - [`rnea`], [`nonlinear_effects`], [`gravity`], [`crba`], [`forward_dynamics`] ([`dynamics`] module).
+//!
+//! None of them allocates: every quantity is a fixed-size nalgebra type.
+
+pub mod dynamics;
+pub mod kinematics;
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+pub use dynamics::{
+    crba, forward_dynamics, friction_torque, gravity, kinetic_energy, nonlinear_effects,
+    potential_energy, rnea,
+};
+pub use kinematics::{
+    forward_kinematics, tcp_jacobian, tcp_jdot_qdot, tcp_kinematics, Pose, TcpKinematics,
+};
+
+/// Number of joints of the arm.
+pub const NJ: usize = 7;
+/// A joint-space vector.
+pub type Vector7 = SVector<f64, NJ>;
+/// A joint-space matrix (mass matrix).
+pub type Matrix7 = SMatrix<f64, NJ, NJ>;
+/// The geometric Jacobian of the TCP, rows [linear; angular] in the base frame.
+pub type Matrix6x7 = SMatrix<f64, 6, NJ>;
+
+/// The bundled Franka Emika Panda model file.
+pub const PANDA_TOML: &str = include_str!("../../models/panda.toml");
+
+/// An error while reading or checking a model description. The message names the file and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("cannot read model file {file}: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("model file {file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("model file {file}: {field}: {message}")]
+    Invalid {
+        file: String,
+        field: String,
+        message: String,
+    },
+}
+
+/// One row of Craig's modified Denavit–Hartenberg table:
+/// `T = RotX(alpha) · TransX(a) · RotZ(q + theta_offset) · TransZ(d)`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DhRow {
+    pub a: f64,
+    pub d: f64,
+    pub alpha: f64,
+    #[serde(default)]
+    pub theta_offset: f64,
+}
+
+/// Inertia tensor entries about the centre of mass, axes parallel to the link frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InertiaEntries {
+    pub xx: f64,
+    pub xy: f64,
+    pub xz: f64,
+    pub yy: f64,
+    pub yz: f64,
+    pub zz: f64,
+}
+
+impl InertiaEntries {
+    pub fn matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            self.xx, self.xy, self.xz, self.xy, self.yy, self.yz, self.xz, self.yz, self.zz,
+        )
+    }
+}
+
+/// Gaz et al. (2019) joint friction: `τ_f = φ1/(1+e^{−φ2(q̇+φ3)}) − φ1/(1+e^{−φ2 φ3})`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionEntries {
+    pub phi1: f64,
+    pub phi2: f64,
+    pub phi3: f64,
+}
+
+/// One joint of the model file: its DH row, its limits, and the link it moves.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointDescription {
+    #[serde(default)]
+    pub name: Option<String>,
+    pub a: f64,
+    pub d: f64,
+    pub alpha: f64,
+    #[serde(default)]
+    pub theta_offset: f64,
+    pub q_min: f64,
+    pub q_max: f64,
+    pub qd_max: f64,
+    pub tau_max: f64,
+    /// Lower torque limit; `-tau_max` when absent.
+    #[serde(default)]
+    pub tau_min: Option<f64>,
+    pub mass: f64,
+    /// Centre of mass in the link frame.
+    pub com: [f64; 3],
+    /// Inertia about the centre of mass, axes parallel to the link frame.
+    pub inertia: InertiaEntries,
+    #[serde(default)]
+    pub friction: Option<FrictionEntries>,
+}
+
+/// The model file as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelDescription {
+    pub name: String,
+    /// Gravity vector in the base frame (m/s²).
+    pub gravity: [f64; 3],
+    /// Offset of the tool centre point along the flange z-axis (m).
+    pub tcp_offset: f64,
+    /// Fixed transform from frame 7 to the flange.
+    pub flange: DhRow,
+    pub joint: Vec<JointDescription>,
+}
+
+impl ModelDescription {
+    /// Parses a TOML model description; `file` names the source in error messages.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ModelError> {
+        toml::from_str(text).map_err(|e| ModelError::Parse {
+            file: file.to_string(),
+            message: e.to_string().trim_end().replace('\n', " | "),
+        })
+    }
+}
+
+/// A rigid link: mass, centre of mass and inertia about it, in the link frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Link {
+    pub mass: f64,
+    pub com: Vector3<f64>,
+    pub inertia: Matrix3<f64>,
+}
+
+/// Joint limits of the model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    pub q_min: Vector7,
+    pub q_max: Vector7,
+    pub qd_max: Vector7,
+    pub tau_min: Vector7,
+    pub tau_max: Vector7,
+}
+
+/// A checked model with the derived constants the algorithms need. Build it with [`Model::from_description`],
+/// [`Model::from_file`] or [`Model::panda`]; perturb it with [`Model::perturbed`].
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub name: String,
+    /// The description this model was built from, after perturbation.
+    pub description: ModelDescription,
+    pub length_scale: f64,
+    pub mass_scale: f64,
+    pub gravity: Vector3<f64>,
+    pub links: [Link; NJ],
+    pub limits: Limits,
+    /// Friction per joint, when every joint has one.
+    pub friction: Option<[FrictionEntries; NJ]>,
+    /// `RotX(alpha_i)` of each joint row.
+    pub(crate) rot_x: [Matrix3<f64>; NJ],
+    /// Origin of frame i in frame i-1 (independent of q for modified DH).
+    pub(crate) origin: [Vector3<f64>; NJ],
+    pub(crate) theta_offset: [f64; NJ],
+    /// Fixed pose of the flange in frame 7.
+    pub(crate) flange: Pose,
+    /// Fixed pose of the TCP in frame 7.
+    pub(crate) tcp: Pose,
+}
+
+impl Model {
+    /// The bundled Franka Emika Panda (Franka kinematics and limits, Gaz et al. 2019 dynamics).
+    pub fn panda() -> Model {
+        // The bundled file is checked by the test suite; a failure here is a build defect.
+        Self::from_toml_str(PANDA_TOML, "<bundled panda.toml>")
+            .expect("the bundled Panda model is valid")
+    }
+
+    /// Reads and checks a TOML model file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Model, ModelError> {
+        let path = path.as_ref();
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &file)
+    }
+
+    /// Parses and checks a TOML model description.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Model, ModelError> {
+        let desc = ModelDescription::from_toml_str(text, file)?;
+        Self::from_description(desc, file)
+    }
+
+    /// Checks a description and derives the model; `file` names the source in error messages.
+    pub fn from_description(desc: ModelDescription, file: &str) -> Result<Model, ModelError> {
+        validate(&desc, file)?;
+        Ok(Self::derive(desc, 1.0, 1.0))
+    }
+
+    /// A copy with every length scaled by `length_scale` (DH `a` and `d` of every row, the flange included,
+    /// the TCP offset and every centre-of-mass offset; masses and inertias unchanged) and every mass and
+    /// inertia tensor scaled by `mass_scale`. Scales compose with those already applied.
+    pub fn perturbed(&self, length_scale: f64, mass_scale: f64) -> Result<Model, ModelError> {
+        let bad = |field: &str, v: f64| ModelError::Invalid {
+            file: "<perturbation>".into(),
+            field: field.into(),
+            message: format!("must be a finite positive number, got {v}"),
+        };
+        if !(length_scale.is_finite() && length_scale > 0.0) {
+            return Err(bad("length_scale", length_scale));
+        }
+        if !(mass_scale.is_finite() && mass_scale > 0.0) {
+            return Err(bad("mass_scale", mass_scale));
+        }
+        let mut d = self.description.clone();
+        d.tcp_offset *= length_scale;
+        d.flange.a *= length_scale;
+        d.flange.d *= length_scale;
+        for j in &mut d.joint {
+            j.a *= length_scale;
+            j.d *= length_scale;
+            for c in &mut j.com {
+                *c *= length_scale;
+            }
+            j.mass *= mass_scale;
+            let i = &mut j.inertia;
+            for v in [
+                &mut i.xx, &mut i.xy, &mut i.xz, &mut i.yy, &mut i.yz, &mut i.zz,
+            ] {
+                *v *= mass_scale;
+            }
+        }
+        Ok(Self::derive(
+            d,
+            self.length_scale * length_scale,
+            self.mass_scale * mass_scale,
+        ))
+    }
+
+    fn derive(desc: ModelDescription, length_scale: f64, mass_scale: f64) -> Model {
+        let j = &desc.joint;
+        let rx = std::array::from_fn(|i| rot_x(j[i].alpha));
+        let origin = std::array::from_fn(|i| dh_origin(j[i].a, j[i].d, j[i].alpha));
+        let theta_offset = std::array::from_fn(|i| j[i].theta_offset);
+        let links = std::array::from_fn(|i| Link {
+            mass: j[i].mass,
+            com: Vector3::from(j[i].com),
+            inertia: j[i].inertia.matrix(),
+        });
+        let v = |f: &dyn Fn(&JointDescription) -> f64| Vector7::from_fn(|i, _| f(&j[i]));
+        let limits = Limits {
+            q_min: v(&|j| j.q_min),
+            q_max: v(&|j| j.q_max),
+            qd_max: v(&|j| j.qd_max),
+            tau_max: v(&|j| j.tau_max),
+            tau_min: v(&|j| j.tau_min.unwrap_or(-j.tau_max)),
+        };
+        let friction = if j.iter().all(|j| j.friction.is_some()) {
+            Some(std::array::from_fn(|i| {
+                j[i].friction.unwrap_or(FrictionEntries {
+                    phi1: 0.0,
+                    phi2: 0.0,
+                    phi3: 0.0,
+                })
+            }))
+        } else {
+            None
+        };
+        let f = &desc.flange;
+        let flange = Pose {
+            r: rot_x(f.alpha) * rot_z(f.theta_offset),
+            p: dh_origin(f.a, f.d, f.alpha),
+        };
+        let tcp = Pose {
+            r: flange.r,
+            p: flange.p + flange.r * Vector3::new(0.0, 0.0, desc.tcp_offset),
+        };
+        Model {
+            name: desc.name.clone(),
+            gravity: Vector3::from(desc.gravity),
+            links,
+            limits,
+            friction,
+            rot_x: rx,
+            origin,
+            theta_offset,
+            flange,
+            tcp,
+            length_scale,
+            mass_scale,
+            description: desc,
+        }
+    }
+
+    /// The joint positions at the middle of the joint range.
+    pub fn q_mid(&self) -> Vector7 {
+        (self.limits.q_min + self.limits.q_max) * 0.5
+    }
+
+    /// Index and value of the first joint outside its position limits, if any.
+    pub fn first_outside_limits(&self, q: &Vector7) -> Option<(usize, f64)> {
+        (0..NJ)
+            .find(|&i| q[i] < self.limits.q_min[i] || q[i] > self.limits.q_max[i])
+            .map(|i| (i, q[i]))
+    }
+}
+
+/// Scratch space of one evaluation (Pinocchio's `Data`): the frames of the last forward kinematics.
+/// Make one per thread and reuse it; it holds no heap memory.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Data {
+    /// Pose of link frame i+1 in the base frame (`oMi`).
+    pub o_m: [Pose; NJ],
+    /// Pose of the flange in the base frame.
+    pub flange: Pose,
+    /// Pose of the TCP in the base frame.
+    pub tcp: Pose,
+}
+
+impl Data {
+    pub fn new() -> Data {
+        Data::default()
+    }
+}
+
+/// Rotation about x.
+pub fn rot_x(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+/// Rotation about y.
+pub fn rot_y(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// Rotation about z.
+pub fn rot_z(a: f64) -> Matrix3<f64> {
+    let (s, c) = a.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// Origin of frame i in frame i-1: `RotX(alpha)·[a, 0, d]`.
+fn dh_origin(a: f64, d: f64, alpha: f64) -> Vector3<f64> {
+    let (s, c) = alpha.sin_cos();
+    Vector3::new(a, -s * d, c * d)
+}
+
+fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelError> {
+    let err = |field: String, message: String| ModelError::Invalid {
+        file: file.to_string(),
+        field,
+        message,
+    };
+    if desc.joint.len() != NJ {
+        return Err(err(
+            "joint".into(),
+            format!(
+                "expected {NJ} [[joint]] entries, found {}",
+                desc.joint.len()
+            ),
+        ));
+    }
+    let finite = |field: String, v: f64| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(err(field, format!("must be finite, got {v}")))
+        }
+    };
+    for (k, g) in desc.gravity.iter().enumerate() {
+        finite(format!("gravity[{k}]"), *g)?;
+    }
+    finite("tcp_offset".into(), desc.tcp_offset)?;
+    for (name, v) in [
+        ("a", desc.flange.a),
+        ("d", desc.flange.d),
+        ("alpha", desc.flange.alpha),
+        ("theta_offset", desc.flange.theta_offset),
+    ] {
+        finite(format!("flange.{name}"), v)?;
+    }
+    for (i, j) in desc.joint.iter().enumerate() {
+        let at = |f: &str| {
+            format!(
+                "joint {} ({}).{f}",
+                i + 1,
+                j.name.as_deref().unwrap_or("unnamed")
+            )
+        };
+        for (name, v) in [
+            ("a", j.a),
+            ("d", j.d),
+            ("alpha", j.alpha),
+            ("theta_offset", j.theta_offset),
+            ("q_min", j.q_min),
+            ("q_max", j.q_max),
+            ("qd_max", j.qd_max),
+            ("tau_max", j.tau_max),
+            ("mass", j.mass),
+            ("com[0]", j.com[0]),
+            ("com[1]", j.com[1]),
+            ("com[2]", j.com[2]),
+        ] {
+            finite(at(name), v)?;
+        }
+        if j.q_min > j.q_max {
+            return Err(err(
+                at("q_min"),
+                format!("q_min = {} is greater than q_max = {}", j.q_min, j.q_max),
+            ));
+        }
+        if j.qd_max <= 0.0 {
+            return Err(err(
+                at("qd_max"),
+                format!("must be positive, got {}", j.qd_max),
+            ));
+        }
+        if j.tau_max <= 0.0 {
+            return Err(err(
+                at("tau_max"),
+                format!("must be positive, got {}", j.tau_max),
+            ));
+        }
+        if let Some(tmin) = j.tau_min {
+            finite(at("tau_min"), tmin)?;
+            if tmin >= j.tau_max {
+                return Err(err(
+                    at("tau_min"),
+                    format!("tau_min = {tmin} must be below tau_max = {}", j.tau_max),
+                ));
+            }
+        }
+        if j.mass <= 0.0 {
+            return Err(err(at("mass"), format!("must be positive, got {}", j.mass)));
+        }
+        let m = j.inertia.matrix();
+        if m.iter().any(|v| !v.is_finite()) {
+            return Err(err(at("inertia"), "entries must be finite".into()));
+        }
+        if m.cholesky().is_none() {
+            return Err(err(
+                at("inertia"),
+                format!(
+                    "inertia tensor is not positive definite (eigenvalues {:?})",
+                    m.symmetric_eigenvalues().as_slice()
+                ),
+            ));
+        }
+        if let Some(f) = j.friction {
+            for (name, v) in [("phi1", f.phi1), ("phi2", f.phi2), ("phi3", f.phi3)] {
+                finite(at(&format!("friction.{name}")), v)?;
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,224 @@
+//! Properties of the model algorithms on random states, perturbations, and model-file checks.
+
+use tspvc::model::*;
+
+/// A small deterministic generator (xorshift64*), so the tests need no RNG crate.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+    fn q(&mut self, m: &Model) -> Vector7 {
+        Vector7::from_fn(|i, _| self.range(m.limits.q_min[i], m.limits.q_max[i]))
+    }
+    fn v(&mut self, scale: f64) -> Vector7 {
+        Vector7::from_fn(|_, _| self.range(-scale, scale))
+    }
+}
+
+const STATES: usize = 200;
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    let m = Model::panda();
+    let mut d = Data::new();
+    let mut rng = Rng(1);
+    for _ in 0..STATES {
+        let q = rng.q(&m);
+        let b = crba(&m, &mut d, &q);
+        assert!((b - b.transpose()).abs().max() < 1e-14);
+        let eig = b.symmetric_eigenvalues();
+        assert!(eig.min() > 1e-4, "eigenvalues {eig} at q = {q}");
+    }
+}
+
+#[test]
+fn rnea_is_b_qdd_plus_n_and_forward_dynamics_inverts_it() {
+    let m = Model::panda();
+    let mut d = Data::new();
+    let mut rng = Rng(2);
+    for _ in 0..STATES {
+        let (q, qd, qdd) = (rng.q(&m), rng.v(2.0), rng.v(10.0));
+        let tau = rnea(&m, &mut d, &q, &qd, &qdd);
+        let b = crba(&m, &mut d, &q);
+        let n = nonlinear_effects(&m, &mut d, &q, &qd);
+        assert!((tau - (b * qdd + n)).abs().max() < 1e-10);
+        let back = forward_dynamics(&m, &mut d, &q, &qd, &tau).unwrap();
+        assert!((back - qdd).abs().max() < 1e-8, "{back} vs {qdd}");
+        // g = RNEA(q, 0, 0)
+        let g = gravity(&m, &mut d, &q);
+        let g2 = rnea(&m, &mut d, &q, &Vector7::zeros(), &Vector7::zeros());
+        assert!((g - g2).abs().max() < 1e-12);
+    }
+}
+
+#[test]
+fn jacobian_matches_finite_differences_of_forward_kinematics() {
+    let m = Model::panda();
+    let mut d = Data::new();
+    let mut rng = Rng(3);
+    let h = 1e-6;
+    for _ in 0..STATES {
+        let q = rng.q(&m);
+        let j = tcp_jacobian(&m, &mut d, &q);
+        for k in 0..NJ {
+            let mut qp = q;
+            qp[k] += h;
+            let mut qm = q;
+            qm[k] -= h;
+            let tp = forward_kinematics(&m, &mut d, &qp);
+            let tm = forward_kinematics(&m, &mut d, &qm);
+            let dp = (tp.p - tm.p) / (2.0 * h);
+            // Angular velocity from Ṙ Rᵀ = S(ω).
+            let t0 = forward_kinematics(&m, &mut d, &q);
+            let s = (tp.r - tm.r) / (2.0 * h) * t0.r.transpose();
+            let w = nalgebra::Vector3::new(s[(2, 1)], s[(0, 2)], s[(1, 0)]);
+            for r in 0..3 {
+                assert!((j[(r, k)] - dp[r]).abs() < 1e-8, "linear row {r} col {k}");
+                assert!(
+                    (j[(r + 3, k)] - w[r]).abs() < 1e-8,
+                    "angular row {r} col {k}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn jdot_qdot_matches_directional_difference_of_the_jacobian() {
+    let m = Model::panda();
+    let mut d = Data::new();
+    let mut rng = Rng(4);
+    let h = 1e-6;
+    for _ in 0..STATES {
+        let (q, qd) = (rng.q(&m), rng.v(2.0));
+        let jd = tcp_jdot_qdot(&m, &mut d, &q, &qd);
+        let jp = tcp_jacobian(&m, &mut d, &(q + qd * h));
+        let jm = tcp_jacobian(&m, &mut d, &(q - qd * h));
+        let fd = (jp - jm) / (2.0 * h) * qd;
+        assert!((jd - fd).abs().max() < 1e-7, "{jd} vs {fd}");
+    }
+}
+
+#[test]
+fn energy_of_a_free_swing_without_gravity_is_conserved_by_rk4() {
+    let mut desc = ModelDescription::from_toml_str(PANDA_TOML, "panda").unwrap();
+    desc.gravity = [0.0; 3];
+    let m = Model::from_description(desc, "panda").unwrap();
+    let mut d = Data::new();
+    let mut q = Vector7::from_column_slice(&[0.3, -0.4, 0.2, -2.0, 0.5, 1.8, 0.4]);
+    let mut qd = Vector7::from_column_slice(&[0.8, -0.6, 1.0, 0.7, -1.2, 0.9, 1.5]);
+    let e0 = kinetic_energy(&m, &mut d, &q, &qd);
+    let dt = 1e-3;
+    let zero = Vector7::zeros();
+    let mut f = |q: &Vector7, v: &Vector7| forward_dynamics(&m, &mut d, q, v, &zero).unwrap();
+    for _ in 0..1000 {
+        let k1q = qd;
+        let k1v = f(&q, &qd);
+        let k2q = qd + k1v * (dt / 2.0);
+        let k2v = f(&(q + k1q * (dt / 2.0)), &k2q);
+        let k3q = qd + k2v * (dt / 2.0);
+        let k3v = f(&(q + k2q * (dt / 2.0)), &k3q);
+        let k4q = qd + k3v * dt;
+        let k4v = f(&(q + k3q * dt), &k4q);
+        q += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (dt / 6.0);
+        qd += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (dt / 6.0);
+    }
+    let mut d2 = Data::new();
+    let e1 = kinetic_energy(&m, &mut d2, &q, &qd);
+    assert!(e0 > 0.1);
+    assert!(((e1 - e0) / e0).abs() < 1e-8, "energy drift {e0} -> {e1}");
+}
+
+#[test]
+fn perturbations_scale_what_they_should_and_nothing_else() {
+    let m = Model::panda();
+    let l = m.perturbed(1.05, 1.0).unwrap();
+    let w = m.perturbed(1.0, 1.1).unwrap();
+    let mut d = Data::new();
+    let q = Vector7::from_column_slice(&[0.1, -0.3, 0.2, -2.2, 0.1, 2.0, 0.7]);
+    let qd = Vector7::from_column_slice(&[0.3, 0.2, -0.4, 0.5, -0.1, 0.2, 0.6]);
+    let qdd = Vector7::from_column_slice(&[1.0, -2.0, 0.5, 1.5, -1.0, 2.0, 0.3]);
+    // Lengths: every position scales by 1.05 (all lengths scale), rotations unchanged.
+    let t0 = forward_kinematics(&m, &mut d, &q);
+    let frames0 = d.o_m;
+    let t1 = forward_kinematics(&l, &mut d, &q);
+    assert!((t1.p - t0.p * 1.05).norm() < 1e-14);
+    assert!((t1.r - t0.r).norm() < 1e-14);
+    for i in 0..NJ {
+        assert!((d.o_m[i].p - frames0[i].p * 1.05).norm() < 1e-14);
+    }
+    assert!((l.description.flange.d - 0.107 * 1.05).abs() < 1e-15);
+    assert!((l.description.joint[0].d - 0.333 * 1.05).abs() < 1e-15);
+    assert!((l.description.tcp_offset - 0.1034 * 1.05).abs() < 1e-15);
+    for i in 0..NJ {
+        assert_eq!(l.links[i].mass, m.links[i].mass);
+        assert_eq!(l.links[i].inertia, m.links[i].inertia);
+        assert!((l.links[i].com - m.links[i].com * 1.05).norm() < 1e-15);
+        assert_eq!(w.links[i].com, m.links[i].com);
+        assert!((w.links[i].mass - m.links[i].mass * 1.1).abs() < 1e-14);
+        assert!((w.links[i].inertia - m.links[i].inertia * 1.1).norm() < 1e-14);
+    }
+    // Mass scale: kinematics unchanged, every dynamic term scales by 1.1.
+    let tw = forward_kinematics(&w, &mut d, &q);
+    assert_eq!(tw, t0);
+    let tau0 = rnea(&m, &mut d, &q, &qd, &qdd);
+    let tau1 = rnea(&w, &mut d, &q, &qd, &qdd);
+    assert!((tau1 - tau0 * 1.1).abs().max() < 1e-12);
+    // Limits are never perturbed.
+    assert_eq!(l.limits, m.limits);
+    assert_eq!(w.limits, m.limits);
+    assert_eq!(l.length_scale, 1.05);
+    assert_eq!(w.mass_scale, 1.1);
+    assert!(m.perturbed(0.0, 1.0).is_err());
+    assert!(m.perturbed(1.0, f64::NAN).is_err());
+}
+
+fn edited(f: impl Fn(&str) -> String) -> Result<Model, ModelError> {
+    Model::from_toml_str(&f(PANDA_TOML), "edited.toml")
+}
+
+#[test]
+fn model_file_errors_name_what_is_wrong_and_where() {
+    let msg = |r: Result<Model, ModelError>| r.err().expect("must fail").to_string();
+    // Missing field.
+    let e = msg(edited(|s| s.replacen("tcp_offset = 0.1034", "", 1)));
+    assert!(e.contains("edited.toml") && e.contains("tcp_offset"), "{e}");
+    // Wrong count.
+    let e = msg(edited(|s| {
+        let cut = s.rfind("[[joint]]").unwrap();
+        s[..cut].to_string()
+    }));
+    assert!(e.contains("expected 7 [[joint]] entries, found 6"), "{e}");
+    // Non-positive mass.
+    let e = msg(edited(|s| s.replacen("mass = 0.646926", "mass = -0.6", 1)));
+    assert!(
+        e.contains("joint 2 (panda_joint2).mass") && e.contains("positive"),
+        "{e}"
+    );
+    // Inertia not positive definite.
+    let e = msg(edited(|s| s.replacen("xx = 0.007962", "xx = -0.007962", 1)));
+    assert!(
+        e.contains("joint 2 (panda_joint2).inertia") && e.contains("not positive definite"),
+        "{e}"
+    );
+    // q_min > q_max.
+    let e = msg(edited(|s| s.replacen("q_max = -0.0698", "q_max = -3.5", 1)));
+    assert!(
+        e.contains("joint 4 (panda_joint4).q_min") && e.contains("greater than q_max"),
+        "{e}"
+    );
+    // Unknown field, syntax error.
+    let e = msg(edited(|s| {
+        s.replacen("mass = 4.970684", "mass = 4.970684\nmas = 1.0", 1)
+    }));
+    assert!(e.contains("mas"), "{e}");
+    let e = msg(Model::from_file("no/such/model.toml"));
+    assert!(e.contains("no/such/model.toml"), "{e}");
+}
