@@ -1,1 +1,3 @@
+//! The simulated Panda plant and the `tspvc` command-line tool.
 
+pub mod cli;

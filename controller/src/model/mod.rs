@@ -40,7 +40,7 @@ pub const PANDA_TOML: &str = include_str!("../../models/panda.toml");
 /// An error while reading or checking a model description. The message names the file and the field.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    #[error("cannot read model file {file}: {source}")]
+    #[error("cannot read model file {file}")]
     Io {
         file: String,
         #[source]

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The project's whole test suite: Rust unit, integration and CLI tests, then the cross-checks against
+# Python packages (toppra, fmpy, mcap, eclipse-zenoh) in a virtual environment this script creates.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== Rust tests (release) =="
+cargo test --workspace --release --locked
+
+if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
+  echo "== Python environment =="
+  scripts/pyenv.sh
+  echo "== Python cross-checks =="
+  cargo build --release --locked -p tspvc-plant-sim --bin tspvc
+  .venv/bin/python -m pytest -q tests/python
+fi
