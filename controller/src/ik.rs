@@ -247,7 +247,10 @@ impl JointPath {
         cfg: &IkConfig,
     ) -> Result<JointPath, IkError> {
         if cfg.samples < 2 {
-            return Err(IkError::Config(format!("samples must be at least 2, got {}", cfg.samples)));
+            return Err(IkError::Config(format!(
+                "samples must be at least 2, got {}",
+                cfg.samples
+            )));
         }
         if seed.iter().any(|x| !x.is_finite()) {
             return Err(IkError::Seed(format!("not finite: {:?}", seed.as_slice())));

@@ -41,7 +41,10 @@ impl<const D: usize> CubicSpline<D> {
             }
         }
         if let Some(k) = values.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
-            return Err(format!("value at knot {k} (s = {}) is not finite", knots[k]));
+            return Err(format!(
+                "value at knot {k} (s = {}) is not finite",
+                knots[k]
+            ));
         }
         let m = second_derivatives(knots, values);
         Ok(CubicSpline {
@@ -80,10 +83,13 @@ impl<const D: usize> CubicSpline<D> {
         let h = self.knots[k + 1] - self.knots[k];
         let a = (self.knots[k + 1] - s) / h;
         let b = (s - self.knots[k]) / h;
-        let (y0, y1, m0, m1) = (&self.values[k], &self.values[k + 1], &self.m[k], &self.m[k + 1]);
-        let y = y0 * a
-            + y1 * b
-            + (m0 * (a * a * a - a) + m1 * (b * b * b - b)) * (h * h / 6.0);
+        let (y0, y1, m0, m1) = (
+            &self.values[k],
+            &self.values[k + 1],
+            &self.m[k],
+            &self.m[k + 1],
+        );
+        let y = y0 * a + y1 * b + (m0 * (a * a * a - a) + m1 * (b * b * b - b)) * (h * h / 6.0);
         let dy = (y1 - y0) / h + (m1 * (3.0 * b * b - 1.0) - m0 * (3.0 * a * a - 1.0)) * (h / 6.0);
         let ddy = m0 * a + m1 * b;
         SplinePoint { y, dy, ddy }

@@ -151,8 +151,8 @@ fn perturbations_scale_what_they_should_and_nothing_else() {
     let t1 = forward_kinematics(&l, &mut d, &q);
     assert!((t1.p - t0.p * 1.05).norm() < 1e-14);
     assert!((t1.r - t0.r).norm() < 1e-14);
-    for i in 0..NJ {
-        assert!((d.o_m[i].p - frames0[i].p * 1.05).norm() < 1e-14);
+    for (now, before) in d.o_m.iter().zip(&frames0) {
+        assert!((now.p - before.p * 1.05).norm() < 1e-14);
     }
     assert!((l.description.flange.d - 0.107 * 1.05).abs() < 1e-15);
     assert!((l.description.joint[0].d - 0.333 * 1.05).abs() < 1e-15);
@@ -186,7 +186,7 @@ fn edited(f: impl Fn(&str) -> String) -> Result<Model, ModelError> {
 
 #[test]
 fn model_file_errors_name_what_is_wrong_and_where() {
-    let msg = |r: Result<Model, ModelError>| r.err().expect("must fail").to_string();
+    let msg = |r: Result<Model, ModelError>| r.expect_err("must fail").to_string();
     // Missing field.
     let e = msg(edited(|s| s.replacen("tcp_offset = 0.1034", "", 1)));
     assert!(e.contains("edited.toml") && e.contains("tcp_offset"), "{e}");

@@ -5,11 +5,16 @@
 
 use super::kinematics::forward_kinematics;
 use super::{Data, Matrix7, Model, Vector7, NJ};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 
 /// Inverse dynamics τ = B(q) q̈ + n(q, q̇) by the recursive Newton–Euler algorithm.
 pub fn rnea(model: &Model, data: &mut Data, q: &Vector7, qd: &Vector7, qdd: &Vector7) -> Vector7 {
     forward_kinematics(model, data, q);
+    rnea_from_frames(model, data, qd, qdd)
+}
+
+/// RNEA from the frames of the last forward kinematics.
+pub(crate) fn rnea_from_frames(model: &Model, data: &Data, qd: &Vector7, qdd: &Vector7) -> Vector7 {
     let mut force = [Vector3::zeros(); NJ];
     let mut moment = [Vector3::zeros(); NJ];
     // Outward pass: angular velocity w, angular acceleration wd, acceleration a of the frame origin.
@@ -88,26 +93,46 @@ pub(crate) fn crba_from_frames(model: &Model, data: &Data) -> Matrix7 {
     let mut b = Matrix7::zeros();
     let mut mass = 0.0;
     let mut h = Vector3::zeros();
-    let mut jo = Matrix3::zeros();
-    // Moment arm term p_j × z_j of every joint.
+    // Rotational inertia about the base origin, symmetric: [xx, xy, xz, yy, yz, zz].
+    let mut jo = [0.0f64; 6];
+    // Joint axes z_j and moment arms p_j × z_j.
+    let mut z = [Vector3::zeros(); NJ];
     let mut pz = [Vector3::zeros(); NJ];
-    for (j, pzj) in pz.iter_mut().enumerate() {
+    for j in 0..NJ {
         let f = &data.o_m[j];
-        *pzj = f.p.cross(&f.r.column(2));
+        z[j] = f.r.column(2).into_owned();
+        pz[j] = f.p.cross(&z[j]);
     }
     for i in (0..NJ).rev() {
         let f = &data.o_m[i];
         let link = &model.links[i];
         let c = f.p + f.r * link.com;
-        let ic = f.r * link.inertia * f.r.transpose();
-        mass += link.mass;
-        h += c * link.mass;
-        jo += ic + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * link.mass;
-        let z = f.r.column(2).into_owned();
-        let ang = jo * z - h.cross(&z.cross(&f.p));
-        let lin = z.cross(&(h - f.p * mass));
+        let m = link.mass;
+        // R I_c Rᵀ, upper triangle only, plus m(|c|² E − c cᵀ).
+        let a = f.r * link.inertia;
+        let r = &f.r;
+        let dot = |p: usize, q: usize| {
+            a[(p, 0)] * r[(q, 0)] + a[(p, 1)] * r[(q, 1)] + a[(p, 2)] * r[(q, 2)]
+        };
+        let c2 = c.norm_squared();
+        jo[0] += dot(0, 0) + m * (c2 - c.x * c.x);
+        jo[1] += dot(0, 1) - m * c.x * c.y;
+        jo[2] += dot(0, 2) - m * c.x * c.z;
+        jo[3] += dot(1, 1) + m * (c2 - c.y * c.y);
+        jo[4] += dot(1, 2) - m * c.y * c.z;
+        jo[5] += dot(2, 2) + m * (c2 - c.z * c.z);
+        mass += m;
+        h += c * m;
+        let zi = &z[i];
+        let jz = Vector3::new(
+            jo[0] * zi.x + jo[1] * zi.y + jo[2] * zi.z,
+            jo[1] * zi.x + jo[3] * zi.y + jo[4] * zi.z,
+            jo[2] * zi.x + jo[4] * zi.y + jo[5] * zi.z,
+        );
+        let ang = jz - h.cross(&zi.cross(&f.p));
+        let lin = zi.cross(&(h - f.p * mass));
         for j in 0..=i {
-            let v = data.o_m[j].r.column(2).dot(&ang) + pz[j].dot(&lin);
+            let v = z[j].dot(&ang) + pz[j].dot(&lin);
             b[(j, i)] = v;
             b[(i, j)] = v;
         }
@@ -129,6 +154,20 @@ pub fn forward_dynamics(
     let chol = b.cholesky()?;
     let qdd = chol.solve(&(tau - n));
     qdd.iter().all(|v| v.is_finite()).then_some(qdd)
+}
+
+/// The model terms of one control tick from a single forward pass: TCP kinematics (pose, Jacobian,
+/// twist, J̇q̇), B(q) and n(q, q̇).
+pub fn tick_terms(
+    model: &Model,
+    data: &mut Data,
+    q: &Vector7,
+    qd: &Vector7,
+) -> (super::TcpKinematics, Matrix7, Vector7) {
+    let k = super::tcp_kinematics(model, data, q, qd);
+    let b = crba_from_frames(model, data);
+    let n = rnea_from_frames(model, data, qd, &Vector7::zeros());
+    (k, b, n)
 }
 
 /// Kinetic energy ½ q̇ᵀ B(q) q̇.

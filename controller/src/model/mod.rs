@@ -19,7 +19,7 @@ use std::path::Path;
 
 pub use dynamics::{
     crba, forward_dynamics, friction_torque, gravity, kinetic_energy, nonlinear_effects,
-    potential_energy, rnea,
+    potential_energy, rnea, tick_terms,
 };
 pub use kinematics::{
     forward_kinematics, tcp_jacobian, tcp_jdot_qdot, tcp_kinematics, Pose, TcpKinematics,

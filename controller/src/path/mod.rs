@@ -278,7 +278,10 @@ impl PathDescription {
                     return Err(bad("u, v", "axes must be non-zero".into()));
                 };
                 if u.dot(&v).abs() > 1e-9 {
-                    return Err(bad("u, v", format!("axes must be orthogonal, u·v = {}", u.dot(&v))));
+                    return Err(bad(
+                        "u, v",
+                        format!("axes must be orthogonal, u·v = {}", u.dot(&v)),
+                    ));
                 }
                 Ok(Box::new(Circle {
                     center: c,
@@ -313,7 +316,10 @@ impl PathDescription {
             }
             PathDescription::Poses { pose } => {
                 if pose.len() < 2 {
-                    return Err(bad("pose", format!("needs at least 2 poses, got {}", pose.len())));
+                    return Err(bad(
+                        "pose",
+                        format!("needs at least 2 poses, got {}", pose.len()),
+                    ));
                 }
                 let mut p = Vec::with_capacity(pose.len());
                 let mut r = Vec::with_capacity(pose.len());

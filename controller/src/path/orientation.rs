@@ -42,10 +42,18 @@ impl ElementaryRotation {
         let angle = match (self.deg, self.rad) {
             (Some(d), None) => d.to_radians(),
             (None, Some(r)) => r,
-            _ => return Err(format!("rotation about {}: give exactly one of deg, rad", self.axis)),
+            _ => {
+                return Err(format!(
+                    "rotation about {}: give exactly one of deg, rad",
+                    self.axis
+                ))
+            }
         };
         if !angle.is_finite() {
-            return Err(format!("rotation about {}: angle must be finite", self.axis));
+            return Err(format!(
+                "rotation about {}: angle must be finite",
+                self.axis
+            ));
         }
         let axis = match self.axis.as_str() {
             "x" => Vector3::x(),
@@ -81,16 +89,22 @@ impl OrientationDescription {
             OrientationDescription::Quaternion { quat } => {
                 let n = quat.iter().map(|x| x * x).sum::<f64>().sqrt();
                 if !n.is_finite() || (n - 1.0).abs() > 1e-6 {
-                    return Err(format!("quaternion {quat:?} is not a unit quaternion (norm {n})"));
+                    return Err(format!(
+                        "quaternion {quat:?} is not a unit quaternion (norm {n})"
+                    ));
                 }
                 let q = nalgebra::Quaternion::new(quat[0], quat[1], quat[2], quat[3]);
-                Ok(*UnitQuaternion::from_quaternion(q).to_rotation_matrix().matrix())
+                Ok(*UnitQuaternion::from_quaternion(q)
+                    .to_rotation_matrix()
+                    .matrix())
             }
             OrientationDescription::Matrix { matrix } => {
                 let m = Matrix3::from_fn(|i, j| matrix[i][j]);
                 let err = (m.transpose() * m - Matrix3::identity()).abs().max();
                 if !err.is_finite() || err > 1e-6 || m.determinant() < 0.0 {
-                    return Err(format!("matrix {matrix:?} is not a rotation (|RᵀR − I| = {err})"));
+                    return Err(format!(
+                        "matrix {matrix:?} is not a rotation (|RᵀR − I| = {err})"
+                    ));
                 }
                 Ok(m)
             }

@@ -1,0 +1,259 @@
+//! Controller configuration (TOML via serde). Defaults are the paper's values (§VI, Tables I and II).
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// The three nullspace designs of §VI.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(try_from = "u8", into = "u8")]
+pub enum Nullspace {
+    /// Controller 1, eq. (24): a fixed equilibrium at the middle of the joint range.
+    Equilibrium,
+    /// Controller 2, eq. (25): nullspace damping only.
+    Damping,
+    /// Controller 3, eq. (26) corrected: tracking the IK joint path q̂_d(s) in the nullspace.
+    JointPath,
+}
+
+impl Nullspace {
+    pub const ALL: [Nullspace; 3] = [
+        Nullspace::Equilibrium,
+        Nullspace::Damping,
+        Nullspace::JointPath,
+    ];
+
+    /// The paper's number of the controller, 1..3.
+    pub fn number(self) -> u8 {
+        match self {
+            Nullspace::Equilibrium => 1,
+            Nullspace::Damping => 2,
+            Nullspace::JointPath => 3,
+        }
+    }
+
+    /// The paper's k_γ (Table I; Controller 2 uses 2200 in the mass-error scenario, Table II).
+    pub fn paper_k_gamma(self, mass_error: bool) -> f64 {
+        match (self, mass_error) {
+            (Nullspace::Equilibrium, _) => 3000.0,
+            (Nullspace::Damping, false) => 750.0,
+            (Nullspace::Damping, true) => 2200.0,
+            (Nullspace::JointPath, _) => 12.0,
+        }
+    }
+
+    /// The paper's (K_q, D_q): 100/20 for Controllers 1 and 3, D_q = 100 for Controller 2.
+    pub fn paper_gains(self) -> (f64, f64) {
+        match self {
+            Nullspace::Damping => (0.0, 100.0),
+            _ => (100.0, 20.0),
+        }
+    }
+}
+
+impl TryFrom<u8> for Nullspace {
+    type Error = String;
+    fn try_from(v: u8) -> Result<Self, String> {
+        match v {
+            1 => Ok(Nullspace::Equilibrium),
+            2 => Ok(Nullspace::Damping),
+            3 => Ok(Nullspace::JointPath),
+            other => Err(format!("unknown controller {other}: use 1, 2 or 3")),
+        }
+    }
+}
+
+impl From<Nullspace> for u8 {
+    fn from(n: Nullspace) -> u8 {
+        n.number()
+    }
+}
+
+impl std::fmt::Display for Nullspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Controller {}", self.number())
+    }
+}
+
+/// What PVC does when the path-acceleration bounds cross (s̈_min > s̈_max, notes §2.2). Such ticks are counted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InfeasiblePolicy {
+    /// s̈ = s̈_min: keeps the joints that set the lower bound inside their limits (smallest peak violation in
+    /// the notes' toy study).
+    #[default]
+    PreferLower,
+    /// s̈ = s̈_max, what min(max(u, lo), hi) gives.
+    PreferUpper,
+    /// s̈ minimising the largest violation relative to each joint's torque range.
+    LeastViolation,
+}
+
+/// Every setting of the controller. Unset fields take the paper's values; k_γ, K_q and D_q default per
+/// controller (Table I).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Nullspace design: 1, 2 or 3.
+    pub controller: Nullspace,
+    /// Path-velocity control on (eqs. (21)–(23)) or off (s̈ = s̈_r + α/2 (ṡ_r² − ṡ²), γ ≡ 1).
+    pub pvc: bool,
+    /// Phase-plane feedback gain α of (22), per unit of s.
+    pub alpha: f64,
+    /// Adaptation gain k_γ of (23); the controller's Table I value when absent.
+    pub k_gamma: Option<f64>,
+    /// Nullspace stiffness K_q; the controller's Table I value when absent.
+    pub k_q: Option<f64>,
+    /// Nullspace damping D_q; the controller's Table I value when absent.
+    pub d_q: Option<f64>,
+    /// Position stiffness K_p (scalar times I₃), 64π².
+    pub k_p: f64,
+    /// Position damping D_p, 16π.
+    pub d_p: f64,
+    /// Orientation stiffness K_o, 36π².
+    pub k_o: f64,
+    /// Orientation damping D_o, 12π.
+    pub d_o: f64,
+    /// Control interval Δt (s).
+    pub dt: f64,
+    pub infeasible_policy: InfeasiblePolicy,
+    /// Lower clamp of γ, so that the path cannot stall.
+    pub gamma_min: f64,
+    /// Use the measured TCP pose and twist of the measurement (workspace sensing); false: compute them from
+    /// q, q̇ with the controller's own model.
+    pub measured_pose: bool,
+    /// Start phase: the position reference moves from the TCP's first measured position to p_d(0) along a
+    /// quintic blend of this duration (s), then holds; the path clock starts once the blend is over, ‖Δp‖
+    /// and the angle error are below these tolerances and the TCP is at rest, or after `settle_max_time`.
+    /// The tolerances are loose on purpose: under model error a PD law leaves a steady-state error.
+    pub settle_ramp_time: f64,
+    pub settle_tol_position: f64,
+    pub settle_tol_angle: f64,
+    pub settle_tol_speed: f64,
+    pub settle_max_time: f64,
+    /// End rule: within `end_window` of s = 1, ṡ is kept at least `creep_speed` so the path ends.
+    pub end_window: f64,
+    pub creep_speed: f64,
+    /// Damping of the Λ⁻¹ = ĴB̂⁻¹Ĵᵀ factorisation near singularities (added to the diagonal).
+    pub singular_damping: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            controller: Nullspace::JointPath,
+            pvc: true,
+            alpha: 20.0,
+            k_gamma: None,
+            k_q: None,
+            d_q: None,
+            k_p: 64.0 * PI * PI,
+            d_p: 16.0 * PI,
+            k_o: 36.0 * PI * PI,
+            d_o: 12.0 * PI,
+            dt: 1e-3,
+            infeasible_policy: InfeasiblePolicy::PreferLower,
+            gamma_min: 0.05,
+            measured_pose: true,
+            settle_ramp_time: 0.5,
+            settle_tol_position: 5e-3,
+            settle_tol_angle: 0.05,
+            settle_tol_speed: 1e-3,
+            settle_max_time: 2.0,
+            end_window: 0.01,
+            creep_speed: 1e-2,
+            singular_damping: 0.0,
+        }
+    }
+}
+
+/// A configuration error, naming the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("controller configuration: {field}: {message}")]
+pub struct ConfigError {
+    pub field: String,
+    pub message: String,
+}
+
+impl ControllerConfig {
+    /// k_γ in force (the controller's default when unset, scenario without mass error).
+    pub fn k_gamma(&self) -> f64 {
+        self.k_gamma
+            .unwrap_or_else(|| self.controller.paper_k_gamma(false))
+    }
+    pub fn k_q(&self) -> f64 {
+        self.k_q.unwrap_or_else(|| self.controller.paper_gains().0)
+    }
+    pub fn d_q(&self) -> f64 {
+        self.d_q.unwrap_or_else(|| self.controller.paper_gains().1)
+    }
+
+    /// Parses a TOML text; unknown keys and bad values are errors naming the key.
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let c: ControllerConfig = toml::from_str(text).map_err(|e| ConfigError {
+            field: "(file)".into(),
+            message: e.to_string().trim_end().replace('\n', " | "),
+        })?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every value: finite, and non-negative (gains) or positive (Δt, tolerances) where it must be.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let err = |field: &str, message: String| ConfigError {
+            field: field.into(),
+            message,
+        };
+        let nonneg = [
+            ("alpha", Some(self.alpha)),
+            ("k_gamma", self.k_gamma),
+            ("k_q", self.k_q),
+            ("d_q", self.d_q),
+            ("k_p", Some(self.k_p)),
+            ("d_p", Some(self.d_p)),
+            ("k_o", Some(self.k_o)),
+            ("d_o", Some(self.d_o)),
+            ("settle_max_time", Some(self.settle_max_time)),
+            ("settle_ramp_time", Some(self.settle_ramp_time)),
+            ("end_window", Some(self.end_window)),
+            ("creep_speed", Some(self.creep_speed)),
+            ("singular_damping", Some(self.singular_damping)),
+        ];
+        for (name, v) in nonneg {
+            if let Some(v) = v {
+                if !v.is_finite() || v < 0.0 {
+                    return Err(err(
+                        name,
+                        format!("must be a finite non-negative number, got {v}"),
+                    ));
+                }
+            }
+        }
+        let positive = [
+            ("dt", self.dt),
+            ("settle_tol_position", self.settle_tol_position),
+            ("settle_tol_angle", self.settle_tol_angle),
+            ("settle_tol_speed", self.settle_tol_speed),
+        ];
+        for (name, v) in positive {
+            if !v.is_finite() || v <= 0.0 {
+                return Err(err(
+                    name,
+                    format!("must be a finite positive number, got {v}"),
+                ));
+            }
+        }
+        if !(self.gamma_min.is_finite() && self.gamma_min > 0.0 && self.gamma_min <= 1.0) {
+            return Err(err(
+                "gamma_min",
+                format!("must be in (0, 1], got {}", self.gamma_min),
+            ));
+        }
+        if self.dt > 0.1 {
+            return Err(err(
+                "dt",
+                format!("{} s is not a control interval (at most 0.1 s)", self.dt),
+            ));
+        }
+        Ok(())
+    }
+}

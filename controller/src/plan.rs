@@ -1,0 +1,146 @@
+//! Offline planning on the controller's (imperfect) model: the IK joint path q̂_d(s) of the desired pose
+//! path, and its time-optimal torque-limited parameterization ṡ_r(s), s̈_r(s) by TOPP-RA.
+
+use crate::ik::{IkConfig, IkError, JointPath, PANDA_QR};
+use crate::model::{Model, Vector7, NJ};
+use crate::path::{PathDescription, PathError, PosePath};
+use crate::topp::{self, Profile, Scheme, ToppError, ToppProblem};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Settings of the planner.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlanConfig {
+    pub ik: IkConfig,
+    /// IK seed at s = 0 (default: the Robotics Toolbox's ready pose `qr`).
+    pub seed: [f64; NJ],
+    /// Number of TOPP intervals N on the uniform grid s_i = i/N.
+    pub grid_intervals: usize,
+    pub scheme: Scheme,
+    /// Add the model's joint velocity limits to the TOPP (the paper's simulation used torque limits only).
+    pub velocity_limits: bool,
+    /// Joint acceleration limits (rad/s²) to add, per joint; none by default.
+    pub acceleration_limits: Option<[f64; NJ]>,
+    /// Path speed at s = 0 and s = 1 (rest to rest by default).
+    pub sdot_start: f64,
+    pub sdot_end: f64,
+}
+
+impl Default for PlanConfig {
+    fn default() -> Self {
+        PlanConfig {
+            ik: IkConfig::default(),
+            seed: PANDA_QR,
+            grid_intervals: 1000,
+            scheme: Scheme::Collocation,
+            velocity_limits: false,
+            acceleration_limits: None,
+            sdot_start: 0.0,
+            sdot_end: 0.0,
+        }
+    }
+}
+
+/// A planning failure.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Path(#[from] PathError),
+    #[error(transparent)]
+    Ik(#[from] IkError),
+    #[error("time-optimal parameterization: {0}")]
+    Topp(#[from] ToppError),
+    #[error("plan configuration: {0}")]
+    Config(String),
+}
+
+/// Wall-clock times of the planning stages (s).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanTimings {
+    pub ik: f64,
+    pub coefficients: f64,
+    pub topp: f64,
+}
+
+/// A planned path: what the controller follows.
+#[derive(Debug)]
+pub struct Plan {
+    /// The controller's model the plan was made on.
+    pub model: Model,
+    pub path_description: PathDescription,
+    pub path: Box<dyn PosePath>,
+    pub joint_path: JointPath,
+    pub problem: ToppProblem,
+    pub profile: Profile,
+    pub config: PlanConfig,
+    pub timings: PlanTimings,
+    /// max |s̈_r| over the profile: the scale of the PVC bound threshold (notes §2.2).
+    pub sddot_scale: f64,
+}
+
+impl Plan {
+    /// Plans `path` on `model`: IK from the seed, the joint spline, the torque coefficients and TOPP-RA.
+    pub fn new(model: Model, path: PathDescription, cfg: PlanConfig) -> Result<Plan, PlanError> {
+        if cfg.grid_intervals < 2 {
+            return Err(PlanError::Config(format!(
+                "grid_intervals must be at least 2, got {}",
+                cfg.grid_intervals
+            )));
+        }
+        let pose_path = path.build("path")?;
+        let t0 = Instant::now();
+        let joint_path = JointPath::from_path(
+            &model,
+            pose_path.as_ref(),
+            &Vector7::from(cfg.seed),
+            &cfg.ik,
+        )?;
+        let t1 = Instant::now();
+        let grid = ToppProblem::uniform_grid(cfg.grid_intervals);
+        let pts: Vec<_> = grid.iter().map(|&s| joint_path.eval(s)).collect();
+        let q: Vec<Vector7> = pts.iter().map(|p| p.q).collect();
+        let dq: Vec<Vector7> = pts.iter().map(|p| p.dq).collect();
+        let ddq: Vec<Vector7> = pts.iter().map(|p| p.ddq).collect();
+        let mut problem =
+            ToppProblem::from_joint_path(&model, grid, &q, &dq, &ddq, cfg.velocity_limits)?
+                .with_scheme(cfg.scheme)
+                .with_speeds(cfg.sdot_start, cfg.sdot_end);
+        if let Some(a) = cfg.acceleration_limits {
+            problem.add_acceleration_limits(&dq, &ddq, &a)?;
+        }
+        let t2 = Instant::now();
+        let profile = topp::solve(&problem)?;
+        let t3 = Instant::now();
+        let sddot_scale = profile
+            .u
+            .iter()
+            .fold(0.0f64, |m, u| m.max(u.abs()))
+            .max(1e-9);
+        Ok(Plan {
+            model,
+            path_description: path,
+            path: pose_path,
+            joint_path,
+            problem,
+            profile,
+            config: cfg,
+            timings: PlanTimings {
+                ik: (t1 - t0).as_secs_f64(),
+                coefficients: (t2 - t1).as_secs_f64(),
+                topp: (t3 - t2).as_secs_f64(),
+            },
+            sddot_scale,
+        })
+    }
+
+    /// The nominal traversal time T_nom of the profile.
+    pub fn t_nom(&self) -> f64 {
+        self.profile.t_nom()
+    }
+
+    /// The planned start configuration q̂_d(0).
+    pub fn q_start(&self) -> Vector7 {
+        self.joint_path.eval(0.0).q
+    }
+}
