@@ -133,6 +133,11 @@ pub struct ControllerConfig {
     /// End rule: within `end_window` of s = 1, ṡ is kept at least `creep_speed` so the path ends.
     pub end_window: f64,
     pub creep_speed: f64,
+    /// A joint enters the s̈ bounds only if moving s̈ over ±max|s̈_r| shifts its torque by more than this
+    /// fraction of its torque range; otherwise s̈ cannot reasonably help it (near a zero-inertia point of the
+    /// path) and its bound, hundreds of times the profile's largest |s̈|, would make the bounds cross
+    /// spuriously. Such a joint is reported, not used (notes §2.2, "Threshold ε_i").
+    pub bound_skip_ratio: f64,
     /// Damping of the Λ⁻¹ = ĴB̂⁻¹Ĵᵀ factorisation near singularities (added to the diagonal).
     pub singular_damping: f64,
 }
@@ -161,6 +166,7 @@ impl Default for ControllerConfig {
             settle_max_time: 2.0,
             end_window: 0.01,
             creep_speed: 1e-2,
+            bound_skip_ratio: 1e-2,
             singular_damping: 0.0,
         }
     }
@@ -217,6 +223,7 @@ impl ControllerConfig {
             ("end_window", Some(self.end_window)),
             ("creep_speed", Some(self.creep_speed)),
             ("singular_damping", Some(self.singular_damping)),
+            ("bound_skip_ratio", Some(self.bound_skip_ratio)),
         ];
         for (name, v) in nonneg {
             if let Some(v) = v {

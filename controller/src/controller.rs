@@ -6,7 +6,7 @@
 use crate::config::{ConfigError, ControllerConfig, InfeasiblePolicy, Nullspace};
 use crate::model::{tick_terms, Data, Matrix6x7, Vector7, NJ};
 use crate::plan::Plan;
-use crate::topp::interval;
+use crate::topp::interval_with_skip;
 use nalgebra::{Matrix3, Matrix6, Rotation3, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -420,12 +420,13 @@ impl Controller {
                 let g2 = st.gamma * st.gamma;
                 let ff = self.secant_sddot_r(s, sd, sdd_r, g2);
                 let u_r = g2 * ff + 0.5 * self.cfg.alpha * (g2 * sd_r * sd_r - sd * sd);
-                let iv = interval(
+                let iv = interval_with_skip(
                     map.beta1.as_slice(),
                     map.beta2.as_slice(),
                     lim.tau_min.as_slice(),
                     lim.tau_max.as_slice(),
                     self.plan.sddot_scale,
+                    self.cfg.bound_skip_ratio,
                 );
                 diag.s_ddot_min = iv.lo;
                 diag.s_ddot_max = iv.hi;

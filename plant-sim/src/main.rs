@@ -18,16 +18,30 @@ struct Cli {
 enum Command {
     /// Evaluate the rigid-body model (pose, Jacobian, J̇q̇, B, g, n, τ) at one state.
     Model(cli::model_cmd::ModelArgs),
+    /// Plan a path: IK joint path and time-optimal parameterization (TOPP-RA) on the controller's model.
+    Plan(cli::plan_cmd::PlanCmdArgs),
+    /// The paper's simulation study (Tables I-II, Figures 1-3): the main job.
+    Study(cli::study_cmd::StudyArgs),
+    /// One closed-loop run of the controller against the simulated Panda.
+    Run(Box<cli::run_cmd::RunArgs>),
+    /// The paper's tuning of k_gamma for one controller and scenario.
+    Tune(cli::tune_cmd::TuneArgs),
 }
 
 fn main() {
     let args = Cli::parse();
     let result = match &args.command {
         Command::Model(a) => cli::model_cmd::run(a),
+        Command::Plan(a) => cli::plan_cmd::run(a),
+        Command::Study(a) => cli::study_cmd::run(a),
+        Command::Run(a) => cli::run_cmd::run_cmd(a),
+        Command::Tune(a) => cli::tune_cmd::run(a),
     };
     if let Err(e) = result {
         let usage = e.downcast_ref::<UsageError>().is_some()
-            || e.downcast_ref::<tspvc::model::ModelError>().is_some();
+            || e.downcast_ref::<tspvc::model::ModelError>().is_some()
+            || e.downcast_ref::<tspvc::path::PathError>().is_some()
+            || e.downcast_ref::<tspvc::config::ConfigError>().is_some();
         eprintln!("error: {e:#}");
         std::process::exit(if usage { 2 } else { 1 });
     }

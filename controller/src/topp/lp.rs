@@ -80,6 +80,20 @@ fn row_scale(beta2: f64, lo: f64, hi: f64) -> f64 {
 ///
 /// The slices are read up to the shortest length. No allocation: the controller calls it every tick.
 pub fn interval(beta1: &[f64], beta2: &[f64], lo: &[f64], hi: &[f64], u_scale: f64) -> Interval {
+    interval_with_skip(beta1, beta2, lo, hi, u_scale, EPS_SKIP)
+}
+
+/// [`interval`] with the skip threshold `eps` in place of [`EPS_SKIP`]: row k is skipped when moving u over
+/// `[−u_scale, u_scale]` shifts it by at most `eps` of its width. The online controller uses a larger
+/// threshold than the planner (see `ControllerConfig::bound_skip_ratio`).
+pub fn interval_with_skip(
+    beta1: &[f64],
+    beta2: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    u_scale: f64,
+    eps: f64,
+) -> Interval {
     let scale_ok = u_scale.is_finite() && u_scale > 0.0;
     let mut out = Interval::FULL;
     for (((&b1, &b2), &l), &h) in beta1.iter().zip(beta2).zip(lo).zip(hi) {
@@ -91,7 +105,7 @@ pub fn interval(beta1: &[f64], beta2: &[f64], lo: &[f64], hi: &[f64], u_scale: f
             };
         }
         let skip = if scale_ok {
-            b1.abs() * u_scale <= EPS_SKIP * row_scale(b2, l, h)
+            b1.abs() * u_scale <= eps * row_scale(b2, l, h)
         } else {
             b1 == 0.0
         };

@@ -21,7 +21,10 @@ mod profile;
 mod solve;
 pub mod toy;
 
-pub use lp::{interval, project_x, u_max_at, u_min_at, u_range_at, Interval, Row, XInterval};
+pub use lp::{
+    interval, interval_with_skip, project_x, u_max_at, u_min_at, u_range_at, Interval, Row,
+    XInterval,
+};
 pub use problem::{torque_coefficients, Scheme, Stage, ToppProblem, TorqueCoefficients};
 pub use profile::{Profile, ProfileCursor};
 pub use solve::solve;

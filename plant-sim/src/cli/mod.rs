@@ -1,6 +1,10 @@
 //! Command implementations of the `tspvc` binary and their shared argument parsing.
 
 pub mod model_cmd;
+pub mod plan_cmd;
+pub mod run_cmd;
+pub mod study_cmd;
+pub mod tune_cmd;
 
 use tspvc::model::{Model, Vector7, NJ};
 
