@@ -29,7 +29,16 @@ enum Command {
 }
 
 fn main() {
-    let args = Cli::parse();
+    let args = match Cli::try_parse() {
+        Ok(a) => a,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            // One line, like every other usage error: clap's first line without its hint.
+            let text = e.to_string();
+            eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+            std::process::exit(2);
+        }
+    };
     let result = match &args.command {
         Command::Model(a) => cli::model_cmd::run(a),
         Command::Plan(a) => cli::plan_cmd::run(a),
