@@ -1,0 +1,98 @@
+"""The study's files (issue 4): study.json, report.md, one readable MCAP file per run, non-empty plots."""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+TICK_TOPICS = {
+    "/tspvc/joint_states": "tspvc.JointState",
+    "/tspvc/effort_command": "tspvc.EffortCommand",
+    "/tspvc/tcp_desired": "foxglove.PoseInFrame",
+    "/tspvc/tcp_measured": "foxglove.PoseInFrame",
+    "/tspvc/diagnostics": "tspvc.Diagnostics",
+    "/tf": "foxglove.FrameTransform",
+}
+
+
+@pytest.fixture(scope="module")
+def study_dir(run_tspvc, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("study")
+    r = run_tspvc("study", "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    assert data[12:16] == b"IHDR"
+    return struct.unpack(">II", data[16:24])
+
+
+def test_study_json_lists_every_run_and_its_files(study_dir: Path):
+    j = json.loads((study_dir / "study.json").read_text())
+    assert len(j["scenarios"]) == 2
+    for sc in j["scenarios"]:
+        assert len(sc["runs"]) == 6
+        assert {(r["controller"], r["pvc"]) for r in sc["runs"]} == {(c, p) for c in (1, 2, 3) for p in (False, True)}
+        for r in sc["runs"]:
+            kinds = {Path(f).suffix for f in r["files"]}
+            assert kinds == {".mcap", ".png", ".svg"}, r["files"]
+            for f in r["files"]:
+                assert (study_dir / f).stat().st_size > 1000, f
+        assert any(f.endswith("_path.png") for f in sc["files"])
+    report = (study_dir / "report.md").read_text()
+    assert "Table I" in report and "Table II" in report and "reproduced" in report
+    for line in report.splitlines():
+        if line.startswith("![") and "](" in line:
+            target = line.split("](", 1)[1].rstrip(")")
+            assert (study_dir / target).is_file(), f"report.md links a missing file {target}"
+
+
+def test_every_mcap_file_reads_back_with_every_channel(study_dir: Path):
+    j = json.loads((study_dir / "study.json").read_text())
+    files = [f for sc in j["scenarios"] for r in sc["runs"] for f in r["files"] if f.endswith(".mcap")]
+    assert len(files) == 12
+    for name in files:
+        with open(study_dir / name, "rb") as fh:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+            channels = {c.topic: c for c in summary.channels.values()}
+            assert set(channels) == set(TICK_TOPICS), name
+            for topic, schema_name in TICK_TOPICS.items():
+                ch = channels[topic]
+                schema = summary.schemas[ch.schema_id]
+                assert schema.name == schema_name and schema.encoding == "jsonschema" and ch.message_encoding == "json"
+                json.loads(schema.data)  # the schema is JSON
+            counts = {t: 0 for t in TICK_TOPICS}
+            last = {}
+            for schema, channel, message in reader.iter_messages():
+                counts[channel.topic] += 1
+                last[channel.topic] = message
+            ticks = counts["/tspvc/joint_states"]
+            assert ticks > 500, name
+            for topic in TICK_TOPICS:
+                assert counts[topic] == (2 * ticks if topic == "/tf" else ticks), (name, topic, counts)
+            js = json.loads(last["/tspvc/joint_states"].data)
+            assert len(js["position"]) == 7 and len(js["velocity"]) == 7 and len(js["effort_applied"]) == 7
+            pose = json.loads(last["/tspvc/tcp_desired"].data)
+            o = pose["pose"]["orientation"]
+            assert abs(o["x"] ** 2 + o["y"] ** 2 + o["z"] ** 2 + o["w"] ** 2 - 1) < 1e-9
+            # The diagnostics end on the path's end, s = 1.
+            d = json.loads(last["/tspvc/diagnostics"].data)
+            assert d["phase"] == "done" and d["s"] == 1.0, d
+
+
+def test_plots_are_non_empty_images(study_dir: Path):
+    pngs = sorted(study_dir.glob("*.png"))
+    assert len(pngs) == 14  # 12 signal plots and 2 path plots
+    for p in pngs:
+        assert png_size(p) == (1200, 900), p
+        assert p.stat().st_size > 20_000, f"{p} looks empty"
+        svg = p.with_suffix(".svg").read_text()
+        assert svg.startswith("<svg") or "<svg" in svg[:200]
