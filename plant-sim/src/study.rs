@@ -349,7 +349,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             .push(run_json(&o.metrics, &cfg, si, tuned_k));
         outcomes[si].push(o);
     }
-    let findings = findings(&scenarios);
+    let findings = findings(&scenarios, opts.k_gamma);
     Ok(StudyResult {
         json: StudyJson {
             scenarios,
@@ -413,7 +413,7 @@ fn find(sc: &ScenarioJson, controller: u8, pvc: bool) -> &RunJson {
 }
 
 /// The paper's findings (§VI), each decided from the computed numbers.
-pub fn findings(sc: &[ScenarioJson]) -> Vec<Finding> {
+pub fn findings(sc: &[ScenarioJson], choice: KGammaChoice) -> Vec<Finding> {
     let mut out = Vec::new();
     let both = |f: &dyn Fn(&ScenarioJson) -> (bool, String)| {
         let (a, ea) = f(&sc[0]);
@@ -456,26 +456,33 @@ pub fn findings(sc: &[ScenarioJson]) -> Vec<Finding> {
         reproduced: ok,
         evidence: ev,
     });
-    let (ok, ev) = both(&|s| {
-        let k = |c: u8| find(s, c, true).k_gamma_tuned.unwrap_or(f64::INFINITY);
-        let ok = k(3) < k(1) && k(3) < k(2);
-        let fmt = |v: f64| {
-            if v.is_finite() {
-                format!("{v:.1}")
-            } else {
-                "none".into()
-            }
-        };
+    let (ok, ev) = if choice == KGammaChoice::Paper {
         (
-            ok,
-            format!(
-                "tuned k_gamma C1 {}, C2 {}, C3 {}",
-                fmt(k(1)),
-                fmt(k(2)),
-                fmt(k(3))
-            ),
+            false,
+            "not evaluated: the runs use the paper's k_gamma (--k-gamma paper); tuning decides this".to_string(),
         )
-    });
+    } else {
+        both(&|s| {
+            let k = |c: u8| find(s, c, true).k_gamma_tuned.unwrap_or(f64::INFINITY);
+            let ok = k(3) < k(1) && k(3) < k(2);
+            let fmt = |v: f64| {
+                if v.is_finite() {
+                    format!("{v:.1}")
+                } else {
+                    "none".into()
+                }
+            };
+            (
+                ok,
+                format!(
+                    "tuned k_gamma C1 {}, C2 {}, C3 {}",
+                    fmt(k(1)),
+                    fmt(k(2)),
+                    fmt(k(3))
+                ),
+            )
+        })
+    };
     out.push(Finding {
         claim: "Controller 3 + PVC needs the smallest k_gamma".into(),
         reproduced: ok,
