@@ -61,10 +61,10 @@ def parse_names(spec):
 
 
 def default_model():
-    for cand in (ROOT / "tests/data/panda_model.json", ROOT / "../shared/panda/panda.json"):
+    for cand in (ROOT / "controller/models/panda.toml",):
         if cand.exists():
             return cand
-    return ROOT / "tests/data/panda_model.json"
+    return ROOT / "controller/models/panda.toml"
 
 
 def criterion_estimate(group, name):
@@ -125,7 +125,7 @@ def main(argv=None):
     ap.add_argument("--package", default="tspvc-controller", help="cargo package (default tspvc-controller)")
     ap.add_argument("--bench", default=None, help="cargo bench target (default: the group name, or 'model')")
     ap.add_argument("--model", type=Path, default=None,
-                    help="model JSON for the Pinocchio side (default tests/data/panda_model.json, else ../shared/panda/panda.json)")
+                    help="model file for the Pinocchio side (default controller/models/panda.toml; the shared panda.json layout works too)")
     ap.add_argument("--golden", type=Path, default=ROOT / "tests/data/panda_golden.json", help="golden states JSON")
     ap.add_argument("--pinocchio-lib", action="store_true", help="use the wheel's precompiled libpinocchio_default (build.sh --lib)")
     ap.add_argument("--pinocchio-json", help="reuse a saved Pinocchio bench JSON instead of building and running it")

@@ -11,8 +11,8 @@ stream extraction (no JSON library needed on the C++ side).
 Usage (paths relative to the repository root, which is found from this file):
     python bench/pinocchio/export_model.py [MODEL_JSON] [--golden GOLDEN_JSON] [-o OUT_TXT]
 
-MODEL_JSON defaults to tests/data/panda_model.json (error if it does not exist);
-e.g. pass ../shared/panda/panda.json. OUT_TXT defaults to
+MODEL defaults to controller/models/panda.toml (the project model file; a JSON file in
+the shared panda.json layout also works). OUT_TXT defaults to
 target/pinocchio-bench/panda_input.txt. Only the standard library is used.
 
 File format (version 1), one record per line, a keyword first, numbers in
@@ -39,7 +39,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_MODEL = Path("tests/data/panda_model.json")
+DEFAULT_MODEL = Path("controller/models/panda.toml")
 DEFAULT_GOLDEN = Path("tests/data/panda_golden.json")
 DEFAULT_OUT = Path("target/pinocchio-bench/panda_input.txt")
 FORMAT_VERSION = 1
@@ -83,9 +83,34 @@ def vec(v, n, what):
     return v
 
 
+def from_toml(text: str) -> dict:
+    """The project's TOML model file (controller/models/panda.toml) in the JSON layout used below."""
+    import tomllib
+
+    t = tomllib.loads(text)
+    joints = t["joint"]
+    return {
+        "kinematics": {
+            "dh": [{"joint": i + 1, "a": j["a"], "d": j["d"], "alpha": j["alpha"],
+                    "theta_offset": j.get("theta_offset", 0.0)} for i, j in enumerate(joints)],
+            "flange": {"a": t["flange"]["a"], "d": t["flange"]["d"], "alpha": t["flange"]["alpha"],
+                       "theta": t["flange"].get("theta_offset", 0.0)},
+            "tcp": {"translation": [0.0, 0.0, t["tcp_offset"]], "rotation": "identity"},
+        },
+        "dynamics": {
+            "gravity": t["gravity"],
+            "links": [{"link": i + 1, "mass": j["mass"], "com": j["com"], "inertia_com": j["inertia"]}
+                      for i, j in enumerate(joints)],
+        },
+    }
+
+
 def export(model_path: Path, golden_path: Path) -> str:
     model_bytes = model_path.read_bytes()
-    model = json.loads(model_bytes)
+    if model_path.suffix == ".toml":
+        model = from_toml(model_bytes.decode())
+    else:
+        model = json.loads(model_bytes)
     kin = model["kinematics"]
     dyn = model["dynamics"]
     dh = kin["dh"]
@@ -116,7 +141,9 @@ def export(model_path: Path, golden_path: Path) -> str:
     golden = json.loads(golden_path.read_text())
     want_sha = golden.get("model_file", {}).get("sha256")
     have_sha = hashlib.sha256(model_bytes).hexdigest()
-    if want_sha and want_sha != have_sha:
+    # The golden file names the shared JSON it was computed from; our TOML carries the same numbers, and the
+    # C++ side checks every golden value to 1e-9 before timing anyway.
+    if want_sha and want_sha != have_sha and model_path.suffix != ".toml":
         print(f"export_model: warning: {rel(model_path)} sha256 {have_sha[:12]}... differs from the "
               f"model the golden file was computed from ({want_sha[:12]}...); the C++ check may fail",
               file=sys.stderr)
