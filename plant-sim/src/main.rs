@@ -28,6 +28,19 @@ enum Command {
     Tune(cli::tune_cmd::TuneArgs),
 }
 
+/// The error and its causes on one line, leaving out a cause whose text the message already holds.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg.replace('\n', " ")
+}
+
 fn main() {
     let args = match Cli::try_parse() {
         Ok(a) => a,
@@ -51,7 +64,7 @@ fn main() {
             || e.downcast_ref::<tspvc::model::ModelError>().is_some()
             || e.downcast_ref::<tspvc::path::PathError>().is_some()
             || e.downcast_ref::<tspvc::config::ConfigError>().is_some();
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", one_line(&e));
         std::process::exit(if usage { 2 } else { 1 });
     }
 }

@@ -3,6 +3,7 @@ limits, the paper's T_nom, and the one-line usage errors (README, `tspvc plan`).
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -101,7 +102,25 @@ BAD = [
     (["--scheme", "foo"], "--scheme"),
     (["--length-scale", "-1"], "--length-scale"),
     (["--seed", "1,2,3"], "--seed"),
+    (["--acceleration-limits", "1,1,1,1,1,1,-1"], "--acceleration-limits"),
+    (["--sdot-end", "nan"], "--sdot-end"),
 ]
+
+
+def test_acceleration_limits_and_end_speed_change_the_plan(run_tspvc, tmp_path):
+    """Joint acceleration limits slow the circle down; a given end speed shortens it; an end speed the path
+    cannot reach from rest is an infeasible-TOPP error, exit code 1, naming the speeds."""
+    def t_nom(*args):
+        out = tmp_path / "p.json"
+        r = run_tspvc("plan", *args, "--out", out)
+        assert r.returncode == 0, r.stderr
+        return json.loads(out.read_text())["T_nom"]
+
+    base = t_nom()
+    assert t_nom("--acceleration-limits", "15,7.5,10,12.5,15,20,20") > 2 * base
+    assert t_nom("--sdot-end", "0.5") < base
+    r = run_tspvc("plan", "--sdot-start", "5")
+    assert r.returncode == 1 and "start speed" in r.stderr and r.stderr.count("\n") == 1, r.stderr
 
 
 @pytest.mark.parametrize("args,names", BAD, ids=[" ".join(a) for a, _ in BAD])

@@ -39,6 +39,15 @@ pub struct PlanArgs {
     /// Add the joint velocity limits to the TOPP.
     #[arg(long)]
     pub velocity_limits: bool,
+    /// Add joint acceleration limits (rad/s², seven numbers) to the TOPP.
+    #[arg(long, allow_hyphen_values = true)]
+    pub acceleration_limits: Option<String>,
+    /// Path speed ṡ at s = 0 (1/s).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub sdot_start: f64,
+    /// Path speed ṡ at s = 1 (1/s).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub sdot_end: f64,
 }
 
 fn parse_scheme(s: &str) -> Result<Scheme, String> {
@@ -81,11 +90,40 @@ impl PlanArgs {
                 self.ik_samples
             )));
         }
+        let acceleration_limits = match &self.acceleration_limits {
+            Some(t) => {
+                let v = super::parse_joint_vector("--acceleration-limits", t)?;
+                if let Some(i) = (0..NJ).find(|&i| v[i] <= 0.0) {
+                    return Err(super::usage(format!(
+                        "--acceleration-limits: joint {} limit must be positive, got {}",
+                        i + 1,
+                        v[i]
+                    )));
+                }
+                let mut a = [0.0; NJ];
+                a.copy_from_slice(v.as_slice());
+                Some(a)
+            }
+            None => None,
+        };
+        for (arg, v) in [
+            ("--sdot-start", self.sdot_start),
+            ("--sdot-end", self.sdot_end),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(super::usage(format!(
+                    "{arg}: must be a finite non-negative speed, got {v}"
+                )));
+            }
+        }
         let mut cfg = PlanConfig {
             seed,
             grid_intervals: self.grid,
             scheme: self.scheme,
             velocity_limits: self.velocity_limits,
+            acceleration_limits,
+            sdot_start: self.sdot_start,
+            sdot_end: self.sdot_end,
             ..PlanConfig::default()
         };
         cfg.ik.samples = self.ik_samples;
