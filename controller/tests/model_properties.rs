@@ -222,3 +222,46 @@ fn model_file_errors_name_what_is_wrong_and_where() {
     let e = msg(Model::from_file("no/such/model.toml"));
     assert!(e.contains("no/such/model.toml"), "{e}");
 }
+
+#[test]
+fn forward_kinematics_of_general_dh_angles_matches_the_product_of_transforms() {
+    // The Panda's alphas are 0 and ±π/2 (a fast path); other angles take the general one.
+    let mut desc = ModelDescription::from_toml_str(PANDA_TOML, "panda").unwrap();
+    for (j, alpha) in
+        desc.joint
+            .iter_mut()
+            .zip([0.3, -1.2, 2.5, 0.0, 1.5707963267948966, -0.7, 3.0])
+    {
+        j.alpha = alpha;
+        j.theta_offset = 0.1 * alpha;
+    }
+    let m = Model::from_description(desc.clone(), "general").unwrap();
+    let mut d = Data::new();
+    let mut rng = Rng(9);
+    for _ in 0..50 {
+        let q = rng.q(&m);
+        let tcp = forward_kinematics(&m, &mut d, &q);
+        let mut t = nalgebra::Matrix4::identity();
+        let dh = |a: f64, dd: f64, alpha: f64, theta: f64| {
+            let mut rx = nalgebra::Matrix4::identity();
+            rx.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot_x(alpha));
+            let mut rz = nalgebra::Matrix4::identity();
+            rz.fixed_view_mut::<3, 3>(0, 0).copy_from(&rot_z(theta));
+            let tx = nalgebra::Matrix4::new_translation(&nalgebra::Vector3::new(a, 0.0, 0.0));
+            let tz = nalgebra::Matrix4::new_translation(&nalgebra::Vector3::new(0.0, 0.0, dd));
+            rx * tx * rz * tz
+        };
+        for (i, j) in desc.joint.iter().enumerate() {
+            t *= dh(j.a, j.d, j.alpha, q[i] + j.theta_offset);
+            assert!(
+                (t - d.o_m[i].to_homogeneous()).abs().max() < 1e-12,
+                "frame {}",
+                i + 1
+            );
+        }
+        let f = &desc.flange;
+        t *= dh(f.a, f.d, f.alpha, f.theta_offset);
+        t *= nalgebra::Matrix4::new_translation(&nalgebra::Vector3::new(0.0, 0.0, desc.tcp_offset));
+        assert!((t - tcp.to_homogeneous()).abs().max() < 1e-12);
+    }
+}

@@ -5,7 +5,7 @@
 
 use super::kinematics::forward_kinematics;
 use super::{Data, Matrix7, Model, Vector7, NJ};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 /// Inverse dynamics τ = B(q) q̈ + n(q, q̇) by the recursive Newton–Euler algorithm.
 pub fn rnea(model: &Model, data: &mut Data, q: &Vector7, qd: &Vector7, qdd: &Vector7) -> Vector7 {
@@ -90,51 +90,72 @@ pub fn crba(model: &Model, data: &mut Data, q: &Vector7) -> Matrix7 {
 /// its mass, first moment h = Σ m c and rotational inertia about the base origin; its momentum for a unit
 /// rate of joint i, paired with the motion of joint j ≤ i, gives B_ji.
 pub(crate) fn crba_from_frames(model: &Model, data: &Data) -> Matrix7 {
+    // Pass 1, independent per link (no dependency chain, so the CPU overlaps the links): the joint axis z,
+    // the moment arm p × z, the first moment m c and the rotational inertia about the base origin
+    // R I_c Rᵀ + m(|c|² E − c cᵀ), stored as its upper triangle [xx, xy, xz, yy, yz, zz].
+    let mut z = [Vector3::zeros(); NJ];
+    let mut pz = [Vector3::zeros(); NJ];
+    let mut mc = [Vector3::zeros(); NJ];
+    let mut jl = [[0.0f64; 6]; NJ];
+    for k in 0..NJ {
+        let f = &data.o_m[k];
+        let link = &model.links[k];
+        let r = &f.r;
+        z[k] = r.column(2).into_owned();
+        pz[k] = f.p.cross(&z[k]);
+        let c = f.p + r * link.com;
+        let m = link.mass;
+        mc[k] = c * m;
+        // R I_c Rᵀ = (R L)(R L)ᵀ with the precomputed lower Cholesky factor L of I_c.
+        let l = &model.inertia_sqrt[k];
+        let (r0, r1, r2) = (r.column(0), r.column(1), r.column(2));
+        let a = Matrix3::from_columns(&[
+            r0 * l[(0, 0)] + r1 * l[(1, 0)] + r2 * l[(2, 0)],
+            r1 * l[(1, 1)] + r2 * l[(2, 1)],
+            r2 * l[(2, 2)],
+        ]);
+        let dot = |p: usize, q: usize| {
+            a[(p, 0)] * a[(q, 0)] + a[(p, 1)] * a[(q, 1)] + a[(p, 2)] * a[(q, 2)]
+        };
+        let c2 = c.norm_squared();
+        jl[k] = [
+            dot(0, 0) + m * (c2 - c.x * c.x),
+            dot(0, 1) - m * c.x * c.y,
+            dot(0, 2) - m * c.x * c.z,
+            dot(1, 1) + m * (c2 - c.y * c.y),
+            dot(1, 2) - m * c.y * c.z,
+            dot(2, 2) + m * (c2 - c.z * c.z),
+        ];
+    }
+    // Pass 2, from the tip: composite sums and the momentum of the composite body i..7 for a unit rate of
+    // joint i, paired with every joint j ≤ i.
     let mut b = Matrix7::zeros();
     let mut mass = 0.0;
     let mut h = Vector3::zeros();
-    // Rotational inertia about the base origin, symmetric: [xx, xy, xz, yy, yz, zz].
     let mut jo = [0.0f64; 6];
-    // Joint axes z_j and moment arms p_j × z_j.
-    let mut z = [Vector3::zeros(); NJ];
-    let mut pz = [Vector3::zeros(); NJ];
-    for j in 0..NJ {
-        let f = &data.o_m[j];
-        z[j] = f.r.column(2).into_owned();
-        pz[j] = f.p.cross(&z[j]);
-    }
     for i in (0..NJ).rev() {
-        let f = &data.o_m[i];
-        let link = &model.links[i];
-        let c = f.p + f.r * link.com;
-        let m = link.mass;
-        // R I_c Rᵀ, upper triangle only, plus m(|c|² E − c cᵀ).
-        let a = f.r * link.inertia;
-        let r = &f.r;
-        let dot = |p: usize, q: usize| {
-            a[(p, 0)] * r[(q, 0)] + a[(p, 1)] * r[(q, 1)] + a[(p, 2)] * r[(q, 2)]
-        };
-        let c2 = c.norm_squared();
-        jo[0] += dot(0, 0) + m * (c2 - c.x * c.x);
-        jo[1] += dot(0, 1) - m * c.x * c.y;
-        jo[2] += dot(0, 2) - m * c.x * c.z;
-        jo[3] += dot(1, 1) + m * (c2 - c.y * c.y);
-        jo[4] += dot(1, 2) - m * c.y * c.z;
-        jo[5] += dot(2, 2) + m * (c2 - c.z * c.z);
-        mass += m;
-        h += c * m;
+        for (acc, v) in jo.iter_mut().zip(&jl[i]) {
+            *acc += v;
+        }
+        mass += model.links[i].mass;
+        h += mc[i];
+        let p = &data.o_m[i].p;
         let zi = &z[i];
         let jz = Vector3::new(
             jo[0] * zi.x + jo[1] * zi.y + jo[2] * zi.z,
             jo[1] * zi.x + jo[3] * zi.y + jo[4] * zi.z,
             jo[2] * zi.x + jo[4] * zi.y + jo[5] * zi.z,
         );
-        let ang = jz - h.cross(&zi.cross(&f.p));
-        let lin = zi.cross(&(h - f.p * mass));
+        let ang = jz - h.cross(&zi.cross(p));
+        let lin = zi.cross(&(h - p * mass));
+        // Column i of the upper triangle; mirrored below.
         for j in 0..=i {
-            let v = z[j].dot(&ang) + pz[j].dot(&lin);
-            b[(j, i)] = v;
-            b[(i, j)] = v;
+            b[(j, i)] = z[j].dot(&ang) + pz[j].dot(&lin);
+        }
+    }
+    for i in 0..NJ {
+        for j in 0..i {
+            b[(i, j)] = b[(j, i)];
         }
     }
     b

@@ -52,16 +52,6 @@ pub struct TcpKinematics {
     pub jdot_qdot: Vector6<f64>,
 }
 
-/// `RotX(alpha) · RotZ(theta)` of a modified-DH row, from the row's precomputed `RotX(alpha)`.
-#[inline(always)]
-fn local_rotation(rx: &Matrix3<f64>, theta: f64) -> Matrix3<f64> {
-    let (s, c) = theta.sin_cos();
-    // RotZ(theta) only mixes the first two columns.
-    let c0 = rx.column(0) * c + rx.column(1) * s;
-    let c1 = rx.column(1) * c - rx.column(0) * s;
-    Matrix3::from_columns(&[c0, c1, rx.column(2).into_owned()])
-}
-
 /// Forward kinematics: the pose of every link frame (`data.o_m`), the flange and the TCP in the base frame.
 /// Returns the TCP pose.
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &Vector7) -> Pose {
@@ -69,7 +59,12 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &Vector7) -> Pose {
     let mut p = Vector3::zeros();
     for i in 0..NJ {
         p += r * model.origin[i];
-        r *= local_rotation(&model.rot_x[i], q[i] + model.theta_offset[i]);
+        // r · RotX(α) · RotZ(θ): RotZ only mixes the first two columns.
+        let w = model.rot_x[i].right_mul(&r);
+        let (s, c) = (q[i] + model.theta_offset[i]).sin_cos();
+        let c0 = w.column(0) * c + w.column(1) * s;
+        let c1 = w.column(1) * c - w.column(0) * s;
+        r = Matrix3::from_columns(&[c0, c1, w.column(2).into_owned()]);
         data.o_m[i] = Pose { r, p };
     }
     let last = data.o_m[NJ - 1];

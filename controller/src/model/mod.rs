@@ -180,8 +180,10 @@ pub struct Model {
     pub limits: Limits,
     /// Friction per joint, when every joint has one.
     pub friction: Option<[FrictionEntries; NJ]>,
-    /// `RotX(alpha_i)` of each joint row.
-    pub(crate) rot_x: [Matrix3<f64>; NJ],
+    /// Lower Cholesky factor L of each link's inertia about its CoM (I_c = L Lᵀ), for the CRBA.
+    pub(crate) inertia_sqrt: [Matrix3<f64>; NJ],
+    /// `RotX(alpha_i)` of each joint row, with its special cases.
+    pub(crate) rot_x: [RotX; NJ],
     /// Origin of frame i in frame i-1 (independent of q for modified DH).
     pub(crate) origin: [Vector3<f64>; NJ],
     pub(crate) theta_offset: [f64; NJ],
@@ -264,13 +266,21 @@ impl Model {
 
     fn derive(desc: ModelDescription, length_scale: f64, mass_scale: f64) -> Model {
         let j = &desc.joint;
-        let rx = std::array::from_fn(|i| rot_x(j[i].alpha));
+        let rx = std::array::from_fn(|i| RotX::new(j[i].alpha));
         let origin = std::array::from_fn(|i| dh_origin(j[i].a, j[i].d, j[i].alpha));
         let theta_offset = std::array::from_fn(|i| j[i].theta_offset);
         let links = std::array::from_fn(|i| Link {
             mass: j[i].mass,
             com: Vector3::from(j[i].com),
             inertia: j[i].inertia.matrix(),
+        });
+        // Checked positive definite by `validate`; a zero factor would only make the CRBA wrong, never panic.
+        let inertia_sqrt = std::array::from_fn(|i| {
+            links[i]
+                .inertia
+                .cholesky()
+                .map(|c| c.l())
+                .unwrap_or_else(Matrix3::zeros)
         });
         let v = |f: &dyn Fn(&JointDescription) -> f64| Vector7::from_fn(|i, _| f(&j[i]));
         let limits = Limits {
@@ -306,6 +316,7 @@ impl Model {
             links,
             limits,
             friction,
+            inertia_sqrt,
             rot_x: rx,
             origin,
             theta_offset,
@@ -345,6 +356,50 @@ pub struct Data {
 impl Data {
     pub fn new() -> Data {
         Data::default()
+    }
+}
+
+/// `RotX(alpha)` of a DH row. The angles 0 and ±π/2 of most arms (all of the Panda's) make it a signed
+/// permutation, which forward kinematics applies without multiplications.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum RotX {
+    Identity,
+    PlusHalfPi,
+    MinusHalfPi,
+    General(Matrix3<f64>),
+}
+
+impl RotX {
+    fn new(alpha: f64) -> RotX {
+        use std::f64::consts::FRAC_PI_2;
+        if alpha == 0.0 {
+            RotX::Identity
+        } else if alpha == FRAC_PI_2 {
+            RotX::PlusHalfPi
+        } else if alpha == -FRAC_PI_2 {
+            RotX::MinusHalfPi
+        } else {
+            RotX::General(rot_x(alpha))
+        }
+    }
+
+    /// `r · RotX(alpha)`.
+    #[inline(always)]
+    pub(crate) fn right_mul(&self, r: &Matrix3<f64>) -> Matrix3<f64> {
+        match self {
+            RotX::Identity => *r,
+            RotX::PlusHalfPi => Matrix3::from_columns(&[
+                r.column(0).into_owned(),
+                r.column(2).into_owned(),
+                -r.column(1),
+            ]),
+            RotX::MinusHalfPi => Matrix3::from_columns(&[
+                r.column(0).into_owned(),
+                -r.column(2),
+                r.column(1).into_owned(),
+            ]),
+            RotX::General(m) => r * m,
+        }
     }
 }
 
