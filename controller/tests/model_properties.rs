@@ -230,7 +230,7 @@ fn forward_kinematics_of_general_dh_angles_matches_the_product_of_transforms() {
     for (j, alpha) in
         desc.joint
             .iter_mut()
-            .zip([0.3, -1.2, 2.5, 0.0, 1.5707963267948966, -0.7, 3.0])
+            .zip([0.3, -1.2, 2.5, 0.0, std::f64::consts::FRAC_PI_2, -0.7, 3.0])
     {
         j.alpha = alpha;
         j.theta_offset = 0.1 * alpha;
