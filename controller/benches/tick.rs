@@ -5,24 +5,13 @@ use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use std::hint::black_box;
 use std::sync::Arc;
 use tspvc::config::{ControllerConfig, Nullspace};
-use tspvc::controller::{Controller, Measurement, Phase, TcpMeasurement};
+use tspvc::controller::{Controller, Measurement, Phase};
 use tspvc::model::*;
 use tspvc::path::PathDescription;
 use tspvc::plan::{Plan, PlanConfig};
 
 fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
-    let mut d = Data::new();
-    let k = tcp_kinematics(model, &mut d, q, dq);
-    Measurement {
-        q: *q,
-        dq: *dq,
-        tcp: Some(TcpMeasurement {
-            p: k.pose.p,
-            r: k.pose.r,
-            v: k.twist.fixed_rows::<3>(0).into_owned(),
-            w: k.twist.fixed_rows::<3>(3).into_owned(),
-        }),
-    }
+    Measurement::from_model(model, &mut Data::new(), q, dq)
 }
 
 /// A controller advanced to the middle of the path by feeding it the planned joint path.

@@ -30,6 +30,29 @@ pub struct Measurement {
     pub tcp: Option<TcpMeasurement>,
 }
 
+impl Measurement {
+    /// The measurement of a robot described by `model` at (q, q̇): its TCP pose and twist from that model's
+    /// kinematics (what a simulated plant or a perfect workspace sensor reports).
+    pub fn from_model(
+        model: &crate::model::Model,
+        data: &mut Data,
+        q: &Vector7,
+        dq: &Vector7,
+    ) -> Measurement {
+        let k = crate::model::tcp_kinematics(model, data, q, dq);
+        Measurement {
+            q: *q,
+            dq: *dq,
+            tcp: Some(TcpMeasurement {
+                p: k.pose.p,
+                r: k.pose.r,
+                v: k.twist.fixed_rows::<3>(0).into_owned(),
+                w: k.twist.fixed_rows::<3>(3).into_owned(),
+            }),
+        }
+    }
+}
+
 /// The phase of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

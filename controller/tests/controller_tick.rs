@@ -26,20 +26,8 @@ fn plan() -> Arc<Plan> {
     P.get_or_init(|| plan_on(1.05)).clone()
 }
 
-/// The measurement of a robot described by `model` at (q, q̇), its TCP from that model.
 fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
-    let mut d = Data::new();
-    let k = tcp_kinematics(model, &mut d, q, dq);
-    Measurement {
-        q: *q,
-        dq: *dq,
-        tcp: Some(TcpMeasurement {
-            p: k.pose.p,
-            r: k.pose.r,
-            v: k.twist.fixed_rows::<3>(0).into_owned(),
-            w: k.twist.fixed_rows::<3>(3).into_owned(),
-        }),
-    }
+    Measurement::from_model(model, &mut Data::new(), q, dq)
 }
 
 /// A state near the planned joint path at s, perturbed, for closed-form checks.

@@ -9,18 +9,7 @@ use tspvc::path::PathDescription;
 use tspvc::plan::{Plan, PlanConfig};
 
 fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
-    let mut d = Data::new();
-    let k = tcp_kinematics(model, &mut d, q, dq);
-    Measurement {
-        q: *q,
-        dq: *dq,
-        tcp: Some(TcpMeasurement {
-            p: k.pose.p,
-            r: k.pose.r,
-            v: k.twist.fixed_rows::<3>(0).into_owned(),
-            w: k.twist.fixed_rows::<3>(3).into_owned(),
-        }),
-    }
+    Measurement::from_model(model, &mut Data::new(), q, dq)
 }
 
 fn state_near(plan: &Plan, s: f64, k: usize) -> (Vector7, Vector7) {

@@ -3,8 +3,8 @@
 //! limit monitoring, and the measured TCP pose and twist from the true kinematics.
 
 use serde::{Deserialize, Serialize};
-use tspvc::controller::{Measurement, TcpMeasurement};
-use tspvc::model::{forward_dynamics, friction_torque, tcp_kinematics, Data, Model, Vector7, NJ};
+use tspvc::controller::Measurement;
+use tspvc::model::{forward_dynamics, friction_torque, Data, Model, Vector7, NJ};
 
 /// Settings of the plant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -122,17 +122,7 @@ impl Plant {
 
     /// The measurement: joint state and the TCP pose and twist from the true kinematics.
     pub fn measure(&mut self) -> Measurement {
-        let k = tcp_kinematics(&self.model, &mut self.data, &self.q, &self.dq);
-        Measurement {
-            q: self.q,
-            dq: self.dq,
-            tcp: Some(TcpMeasurement {
-                p: k.pose.p,
-                r: k.pose.r,
-                v: k.twist.fixed_rows::<3>(0).into_owned(),
-                w: k.twist.fixed_rows::<3>(3).into_owned(),
-            }),
-        }
+        Measurement::from_model(&self.model, &mut self.data, &self.q, &self.dq)
     }
 
     fn accel(&mut self, q: &Vector7, dq: &Vector7, tau: &Vector7) -> Option<Vector7> {

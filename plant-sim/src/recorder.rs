@@ -528,6 +528,51 @@ fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
+/// A `foxglove.PoseInFrame` JSON message (schema [`tick_schema`]`(SCHEMA_POSE_IN_FRAME)`) at `ns`, for
+/// recorders of other sources (the zenoh bridge) that hold a position and a unit quaternion `[x, y, z, w]`.
+pub fn pose_in_frame_json(
+    ns: u64,
+    frame_id: &str,
+    position: &Vector3<f64>,
+    orientation: [f64; 4],
+) -> Result<Vec<u8>, serde_json::Error> {
+    serde_json::to_vec(&PoseInFrameMsg {
+        timestamp: stamp(ns),
+        frame_id,
+        pose: Pose {
+            position: xyz(position),
+            orientation: quat_xyzw(orientation),
+        },
+    })
+}
+
+/// A `foxglove.FrameTransform` JSON message (schema [`tick_schema`]`(SCHEMA_FRAME_TRANSFORM)`) at `ns`;
+/// `rotation` is a unit quaternion `[x, y, z, w]`.
+pub fn frame_transform_json(
+    ns: u64,
+    parent_frame_id: &str,
+    child_frame_id: &str,
+    translation: &Vector3<f64>,
+    rotation: [f64; 4],
+) -> Result<Vec<u8>, serde_json::Error> {
+    serde_json::to_vec(&FrameTransformMsg {
+        timestamp: stamp(ns),
+        parent_frame_id,
+        child_frame_id,
+        translation: xyz(translation),
+        rotation: quat_xyzw(rotation),
+    })
+}
+
+fn quat_xyzw(q: [f64; 4]) -> Quat {
+    Quat {
+        x: q[0],
+        y: q[1],
+        z: q[2],
+        w: q[3],
+    }
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // The JSON Schemas (draft 2020-12, self-contained: no $ref).
 
@@ -975,4 +1020,35 @@ pub fn join_tick_writer(
             path: path.as_ref().to_path_buf(),
         })
     })
+}
+
+#[cfg(test)]
+mod foxglove_json_tests {
+    use super::*;
+
+    #[test]
+    fn pose_and_transform_messages_have_the_schema_fields() {
+        let p = Vector3::new(0.5, -0.25, 0.125);
+        let q = [0.0, 1.0, 0.0, 0.0];
+        let v: Value =
+            serde_json::from_slice(&pose_in_frame_json(1_500_000_000, FRAME_BASE, &p, q).unwrap())
+                .unwrap();
+        assert_eq!(v["timestamp"], json!({"sec": 1, "nsec": 500_000_000}));
+        assert_eq!(v["frame_id"], FRAME_BASE);
+        assert_eq!(v["pose"]["position"]["y"], -0.25);
+        assert_eq!(v["pose"]["orientation"]["y"], 1.0);
+        let t: Value = serde_json::from_slice(
+            &frame_transform_json(7, FRAME_BASE, FRAME_TCP_MEASURED, &p, q).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(t["child_frame_id"], FRAME_TCP_MEASURED);
+        assert_eq!(t["translation"]["x"], 0.5);
+        assert_eq!(t["rotation"]["w"], 0.0);
+        for (msg, schema) in [(&v, SCHEMA_POSE_IN_FRAME), (&t, SCHEMA_FRAME_TRANSFORM)] {
+            let s = tick_schema(schema).unwrap();
+            for k in s["required"].as_array().unwrap() {
+                assert!(msg.get(k.as_str().unwrap()).is_some(), "{schema}: {k}");
+            }
+        }
+    }
 }
