@@ -5,12 +5,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 echo "== Rust tests (release) =="
-cargo test --workspace --release --locked
+cargo test --workspace --release
 
 if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
   echo "== Python environment =="
   scripts/pyenv.sh
   echo "== Python cross-checks =="
-  cargo build --release --locked -p tspvc-plant-sim --bin tspvc
+  cargo build --release -p tspvc-plant-sim --bin tspvc
   .venv/bin/python -m pytest -q tests/python
 fi
