@@ -88,6 +88,20 @@ pub enum InfeasiblePolicy {
     LeastViolation,
 }
 
+/// The path-acceleration feedforward of the s-integration (notes §2.5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Feedforward {
+    /// The secant of ṡ_r² over the span the tick covers: keeps the zero-order-hold integration on the
+    /// nominal profile when a tick spans several TOPP intervals.
+    #[default]
+    Secant,
+    /// s̈_r(s) at the tick's s, as (22) is printed. The zero-order hold then lags the profile: T drifts below
+    /// T_nom without PVC, and with PVC on an exact model the lag carries ṡ above ṡ_r into the zero-inertia
+    /// point near s = 0.47 of the paper's circle, where the bounds force acceleration (see the README).
+    Pointwise,
+}
+
 /// Every setting of the controller. Unset fields take the paper's values; k_γ, K_q and D_q default per
 /// controller (Table I).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -138,6 +152,8 @@ pub struct ControllerConfig {
     /// path) and its bound, hundreds of times the profile's largest |s̈|, would make the bounds cross
     /// spuriously. Such a joint is reported, not used (notes §2.2, "Threshold ε_i").
     pub bound_skip_ratio: f64,
+    /// The s̈_r feedforward of the PVC law and of the law without PVC: `secant` or `pointwise`.
+    pub feedforward: Feedforward,
     /// Damping of the Λ⁻¹ = ĴB̂⁻¹Ĵᵀ factorisation near singularities (added to the diagonal).
     pub singular_damping: f64,
 }
@@ -167,6 +183,7 @@ impl Default for ControllerConfig {
             end_window: 0.01,
             creep_speed: 1e-2,
             bound_skip_ratio: 1e-2,
+            feedforward: Feedforward::Secant,
             singular_damping: 0.0,
         }
     }

@@ -3,7 +3,7 @@
 //! online by path-velocity control (21)–(23). One call of [`Controller::step`] is one control tick
 //! (notes §3.3). The tick allocates nothing and cannot panic on any input.
 
-use crate::config::{ConfigError, ControllerConfig, InfeasiblePolicy, Nullspace};
+use crate::config::{ConfigError, ControllerConfig, Feedforward, InfeasiblePolicy, Nullspace};
 use crate::model::{tick_terms, Data, Matrix6x7, Vector7, NJ};
 use crate::plan::Plan;
 use crate::topp::interval_with_skip;
@@ -519,11 +519,14 @@ impl Controller {
         }
     }
 
-    /// The feedforward path acceleration over the coming tick: the secant of ṡ_r² over the span the tick
+    /// The feedforward path acceleration over the coming tick ([`Feedforward`]): s̈_r(s), or the secant of ṡ_r² over the span the tick
     /// will cover, (x_r(s + Δ) − x_r(s)) / (2Δ) with Δ = ṡΔt + ½s̈Δt². It equals s̈_r(s) when the span stays in
     /// one TOPP interval, and keeps the zero-order-hold integration on the profile when a tick spans several
     /// (a fixed point of the discrete loop: ṡ² = x_r(s) at a tick start gives ṡ² = x_r(s + Δ) at the next).
     fn secant_sddot_r(&self, s: f64, sd: f64, sdd_r: f64, g2: f64) -> f64 {
+        if self.cfg.feedforward == Feedforward::Pointwise {
+            return sdd_r;
+        }
         let dt = self.cfg.dt;
         let p = &self.plan.profile;
         let x0 = {

@@ -51,3 +51,40 @@ fn controller_3_with_pvc_and_an_exact_model_tracks_within_a_millimetre() {
     );
     assert!(m.dp.abs() < 0.05, "dP {}", m.dp);
 }
+
+#[test]
+fn the_secant_feedforward_keeps_t_on_t_nom_where_the_pointwise_one_drifts() {
+    // Without PVC, a 1 ms zero-order hold of s̈_r(s) lags the profile when a tick spans several TOPP cells;
+    // the secant feedforward (the default) removes the drift.
+    use tspvc::config::{ControllerConfig, Feedforward};
+    let nominal = Model::panda();
+    let model = nominal.perturbed(1.05, 1.0).unwrap();
+    let plan = Arc::new(
+        Plan::new(
+            model,
+            PathDescription::paper_circle(),
+            PlanConfig::default(),
+        )
+        .unwrap(),
+    );
+    let t = |ff: Feedforward| {
+        let cfg = ControllerConfig {
+            feedforward: ff,
+            ..study_controller(Nullspace::JointPath, false, None)
+        };
+        let r = run(
+            &plan,
+            &nominal,
+            &cfg,
+            &PlantConfig::default(),
+            &RunLimits::default(),
+            false,
+        )
+        .unwrap();
+        assert!(r.metrics.completed);
+        r.metrics.dp
+    };
+    let (secant, pointwise) = (t(Feedforward::Secant), t(Feedforward::Pointwise));
+    assert!(secant.abs() < 0.005, "secant: dP = {secant}");
+    assert!(pointwise < -0.005, "pointwise: dP = {pointwise}");
+}
