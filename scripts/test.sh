@@ -12,5 +12,6 @@ if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
   scripts/pyenv.sh
   echo "== Python cross-checks =="
   cargo build --release -p tspvc-plant-sim --bin tspvc
+  cargo build --release -p tspvc-bridge --bin tspvc-bridge
   .venv/bin/python -m pytest -q tests/python
 fi

@@ -1,0 +1,565 @@
+//! The ROS 2 messages of the protocol and their CDR encoding (see [`crate::cdr`]), plus the JSON
+//! diagnostics. Plain structs: nothing here knows about zenoh.
+//!
+//! | type | fields |
+//! |---|---|
+//! | `builtin_interfaces/msg/Time` | `int32 sec`, `uint32 nanosec` |
+//! | `std_msgs/msg/Header` | `Time stamp`, `string frame_id` |
+//! | `sensor_msgs/msg/JointState` | `Header header`, `string[] name`, `float64[] position`, `float64[] velocity`, `float64[] effort` |
+//! | `geometry_msgs/msg/PoseStamped` | `Header header`, `Pose pose {Point position {x,y,z}, Quaternion orientation {x,y,z,w}}` |
+//! | `geometry_msgs/msg/TwistStamped` | `Header header`, `Twist twist {Vector3 linear, Vector3 angular}` |
+
+use crate::cdr::{CdrError, CdrReader, CdrWriter};
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+use tspvc::controller::{Command, Phase, StepStatus};
+
+/// `builtin_interfaces/msg/Time`.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// From nanoseconds (clamped to the range of `int32` seconds).
+    pub fn from_ns(ns: i64) -> Time {
+        let sec = ns.div_euclid(1_000_000_000);
+        let nanosec = ns.rem_euclid(1_000_000_000) as u32;
+        Time {
+            sec: sec.clamp(i32::MIN as i64, i32::MAX as i64) as i32,
+            nanosec,
+        }
+    }
+
+    /// Simulated time (s) rounded to the nanosecond.
+    pub fn from_secs(t: f64) -> Time {
+        Time::from_ns(secs_to_ns(t))
+    }
+
+    pub fn ns(&self) -> i64 {
+        self.sec as i64 * 1_000_000_000 + self.nanosec as i64
+    }
+}
+
+/// Seconds to nanoseconds, rounded (non-finite: 0).
+pub fn secs_to_ns(t: f64) -> i64 {
+    if t.is_finite() {
+        (t * 1e9).round() as i64
+    } else {
+        0
+    }
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// `sensor_msgs/msg/JointState`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JointState {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+
+/// `geometry_msgs/msg/PoseStamped`; the orientation is (x, y, z, w).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub position: [f64; 3],
+    pub orientation: [f64; 4],
+}
+
+/// `geometry_msgs/msg/TwistStamped`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TwistStamped {
+    pub header: Header,
+    pub linear: [f64; 3],
+    pub angular: [f64; 3],
+}
+
+/// The ROS 2 type names.
+pub const TYPE_JOINT_STATE: &str = "sensor_msgs/msg/JointState";
+pub const TYPE_POSE_STAMPED: &str = "geometry_msgs/msg/PoseStamped";
+pub const TYPE_TWIST_STAMPED: &str = "geometry_msgs/msg/TwistStamped";
+
+const MSGDEF_SEPARATOR: &str =
+    "================================================================================\n";
+const MSGDEF_HEADER: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+const MSGDEF_TIME: &str = "int32 sec\nuint32 nanosec\n";
+
+/// The ROS 2 `.msg` definition of a type with its dependencies, in the concatenated form that rosbag2
+/// writes into MCAP `ros2msg` schemas; `None` for other types.
+pub fn ros2msg_definition(type_name: &str) -> Option<String> {
+    let dep = |name: &str, text: &str| format!("{MSGDEF_SEPARATOR}MSG: {name}\n{text}");
+    let header_deps =
+        dep("std_msgs/Header", MSGDEF_HEADER) + &dep("builtin_interfaces/Time", MSGDEF_TIME);
+    let text = match type_name {
+        TYPE_JOINT_STATE => format!(
+            "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n{header_deps}"
+        ),
+        TYPE_POSE_STAMPED => format!(
+            "std_msgs/Header header\ngeometry_msgs/Pose pose\n{header_deps}{}{}{}",
+            dep("geometry_msgs/Pose", "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"),
+            dep("geometry_msgs/Point", "float64 x\nfloat64 y\nfloat64 z\n"),
+            dep("geometry_msgs/Quaternion", "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n"),
+        ),
+        TYPE_TWIST_STAMPED => format!(
+            "std_msgs/Header header\ngeometry_msgs/Twist twist\n{header_deps}{}{}",
+            dep("geometry_msgs/Twist", "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n"),
+            dep("geometry_msgs/Vector3", "float64 x\nfloat64 y\nfloat64 z\n"),
+        ),
+        _ => return None,
+    };
+    Some(text)
+}
+
+fn write_header(w: &mut CdrWriter, h: &Header) {
+    w.i32(h.stamp.sec);
+    w.u32(h.stamp.nanosec);
+    w.string(&h.frame_id);
+}
+
+fn read_header(r: &mut CdrReader<'_>) -> Result<Header, CdrError> {
+    Ok(Header {
+        stamp: Time {
+            sec: r.i32("header.stamp.sec")?,
+            nanosec: r.u32("header.stamp.nanosec")?,
+        },
+        frame_id: r.string("header.frame_id")?,
+    })
+}
+
+fn read_xyz(r: &mut CdrReader<'_>, what: &'static str) -> Result<[f64; 3], CdrError> {
+    Ok([r.f64(what)?, r.f64(what)?, r.f64(what)?])
+}
+
+impl JointState {
+    pub fn encode_into(&self, w: &mut CdrWriter) {
+        w.reset();
+        write_header(w, &self.header);
+        w.strings(&self.name);
+        w.f64_seq(&self.position);
+        w.f64_seq(&self.velocity);
+        w.f64_seq(&self.effort);
+    }
+
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        self.encode_into(&mut w);
+        w.into_bytes()
+    }
+
+    pub fn decode(data: &[u8]) -> Result<JointState, CdrError> {
+        let mut r = CdrReader::new(data)?;
+        let m = JointState {
+            header: read_header(&mut r)?,
+            name: r.strings("name")?,
+            position: r.f64_seq("position")?,
+            velocity: r.f64_seq("velocity")?,
+            effort: r.f64_seq("effort")?,
+        };
+        r.finish()?;
+        Ok(m)
+    }
+}
+
+impl PoseStamped {
+    pub fn encode_into(&self, w: &mut CdrWriter) {
+        w.reset();
+        write_header(w, &self.header);
+        for v in self.position.iter().chain(self.orientation.iter()) {
+            w.f64(*v);
+        }
+    }
+
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        self.encode_into(&mut w);
+        w.into_bytes()
+    }
+
+    pub fn decode(data: &[u8]) -> Result<PoseStamped, CdrError> {
+        let mut r = CdrReader::new(data)?;
+        let header = read_header(&mut r)?;
+        let position = read_xyz(&mut r, "pose.position")?;
+        let o = "pose.orientation";
+        let orientation = [r.f64(o)?, r.f64(o)?, r.f64(o)?, r.f64(o)?];
+        r.finish()?;
+        Ok(PoseStamped {
+            header,
+            position,
+            orientation,
+        })
+    }
+
+    /// The pose of a position and rotation matrix, with the quaternion's w ≥ 0.
+    pub fn from_matrix(header: Header, p: &Vector3<f64>, r: &Matrix3<f64>) -> PoseStamped {
+        PoseStamped {
+            header,
+            position: [p.x, p.y, p.z],
+            orientation: quaternion_xyzw(r),
+        }
+    }
+
+    /// The rotation matrix of the (normalised) orientation; `None` for a zero or non-finite quaternion.
+    pub fn rotation(&self) -> Option<Matrix3<f64>> {
+        let [x, y, z, w] = self.orientation;
+        let q = Quaternion::new(w, x, y, z);
+        let n = q.norm();
+        if !(n.is_finite() && n > 1e-9) {
+            return None;
+        }
+        Some(
+            UnitQuaternion::from_quaternion(q)
+                .to_rotation_matrix()
+                .into_inner(),
+        )
+    }
+}
+
+/// (x, y, z, w) of the unit quaternion of a rotation matrix, w ≥ 0.
+pub fn quaternion_xyzw(r: &Matrix3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+    [s * q.i, s * q.j, s * q.k, s * q.w]
+}
+
+impl TwistStamped {
+    pub fn encode_into(&self, w: &mut CdrWriter) {
+        w.reset();
+        write_header(w, &self.header);
+        for v in self.linear.iter().chain(self.angular.iter()) {
+            w.f64(*v);
+        }
+    }
+
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        self.encode_into(&mut w);
+        w.into_bytes()
+    }
+
+    pub fn decode(data: &[u8]) -> Result<TwistStamped, CdrError> {
+        let mut r = CdrReader::new(data)?;
+        let header = read_header(&mut r)?;
+        let linear = read_xyz(&mut r, "twist.linear")?;
+        let angular = read_xyz(&mut r, "twist.angular")?;
+        r.finish()?;
+        Ok(TwistStamped {
+            header,
+            linear,
+            angular,
+        })
+    }
+}
+
+/// The optional attachment of a `tcp_pose` sample: the rotation matrix R_e row-major as 9 little-endian
+/// float64 (72 bytes), so that a receiver can use the sender's R_e bit for bit instead of the quaternion.
+pub fn rotation_attachment(r: &Matrix3<f64>) -> [u8; 72] {
+    let mut out = [0u8; 72];
+    for i in 0..3 {
+        for j in 0..3 {
+            let k = 8 * (3 * i + j);
+            out[k..k + 8].copy_from_slice(&r[(i, j)].to_le_bytes());
+        }
+    }
+    out
+}
+
+/// Reads [`rotation_attachment`]; `None` unless it is 72 bytes of finite numbers.
+pub fn parse_rotation_attachment(b: &[u8]) -> Option<Matrix3<f64>> {
+    if b.len() != 72 {
+        return None;
+    }
+    let mut r = Matrix3::zeros();
+    for i in 0..3 {
+        for j in 0..3 {
+            let k = 8 * (3 * i + j);
+            let v = f64::from_le_bytes(b[k..k + 8].try_into().ok()?);
+            if !v.is_finite() {
+                return None;
+            }
+            r[(i, j)] = v;
+        }
+    }
+    Some(r)
+}
+
+/// What the controller node is doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// Moving in joint space from where the arm is to the planned start (against a plant that refused reset).
+    Approach,
+    /// Following the path (the controller's own settling, path and done phases).
+    Path,
+}
+
+/// A time as Foxglove's JSON schemas write it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct JsonTime {
+    pub sec: i64,
+    pub nsec: u32,
+}
+
+impl From<Time> for JsonTime {
+    fn from(t: Time) -> JsonTime {
+        JsonTime {
+            sec: t.sec as i64,
+            nsec: t.nanosec,
+        }
+    }
+}
+
+/// `{x, y, z}`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Xyz {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl From<&Vector3<f64>> for Xyz {
+    fn from(v: &Vector3<f64>) -> Xyz {
+        Xyz {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        }
+    }
+}
+
+/// `{x, y, z, w}`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Xyzw {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+impl From<[f64; 4]> for Xyzw {
+    fn from(q: [f64; 4]) -> Xyzw {
+        Xyzw {
+            x: q[0],
+            y: q[1],
+            z: q[2],
+            w: q[3],
+        }
+    }
+}
+
+/// The JSON message on `diagnostics`: one per command, from the same controller call.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticsMsg {
+    /// The stamp of the state this tick answers (= the command's stamp), as `{sec, nsec}` like the
+    /// recorder's `tspvc.Diagnostics` (whose schema this message satisfies, with extra fields).
+    pub timestamp: JsonTime,
+    pub stage: Stage,
+    /// The controller's phase (settling, path, done); `settling` during the approach.
+    pub phase: Phase,
+    /// "ok", or why the tick failed.
+    pub status: String,
+    /// Path clock (s), 0 while settling.
+    pub t: f64,
+    pub s: f64,
+    pub s_dot: f64,
+    pub s_ddot: f64,
+    pub gamma: f64,
+    /// Bounds of s̈ from the torque limits; null when unbounded (no PVC, or outside the path phase).
+    pub s_ddot_min: Option<f64>,
+    pub s_ddot_max: Option<f64>,
+    pub feasible: bool,
+    pub s_dot_r: f64,
+    pub s_ddot_r: f64,
+    /// Desired TCP position (m) and orientation R_d(s) (unit quaternion), base frame.
+    pub p_d: Xyz,
+    pub q_d: Xyzw,
+    pub position_error: f64,
+    pub angle_error: f64,
+    pub torque_excess: f64,
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn status_text(s: &StepStatus) -> String {
+    match s {
+        StepStatus::Ok => "ok".into(),
+        StepStatus::InvalidMeasurement(f) => format!("invalid measurement: {f}"),
+        StepStatus::Singular => "singular".into(),
+    }
+}
+
+impl DiagnosticsMsg {
+    /// The diagnostics of a command; `r_d` is the desired orientation R_d(s).
+    pub fn new(stamp: Time, stage: Stage, cmd: &Command, r_d: &Matrix3<f64>) -> DiagnosticsMsg {
+        let d = &cmd.diag;
+        DiagnosticsMsg {
+            timestamp: JsonTime::from(stamp),
+            stage,
+            phase: d.phase,
+            status: status_text(&cmd.status),
+            t: d.t,
+            s: d.s,
+            s_dot: d.s_dot,
+            s_ddot: d.s_ddot,
+            gamma: d.gamma,
+            s_ddot_min: finite(d.s_ddot_min),
+            s_ddot_max: finite(d.s_ddot_max),
+            feasible: d.feasible,
+            s_dot_r: d.s_dot_r,
+            s_ddot_r: d.s_ddot_r,
+            p_d: Xyz::from(&d.p_d),
+            q_d: Xyzw::from(quaternion_xyzw(r_d)),
+            position_error: d.position_error,
+            angle_error: d.angle_error,
+            torque_excess: d.torque_excess,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hex(b: &[u8]) -> String {
+        b.iter().map(|x| format!("{x:02x}")).collect()
+    }
+
+    fn names() -> Vec<String> {
+        (1..=7).map(|i| format!("panda_joint{i}")).collect()
+    }
+
+    // Golden bytes from rosbags 0.11.9, `get_typestore(Stores.ROS2_HUMBLE).serialize_cdr(msg, type)`.
+    const JS_GOLDEN: &str = "000100000300000000093d000100000000000000070000000d00000070616e64615f6a6f696e7431000000000d00000070616e64615f6a6f696e7432000000000d00000070616e64615f6a6f696e7433000000000d00000070616e64615f6a6f696e7434000000000d00000070616e64615f6a6f696e7435000000000d00000070616e64615f6a6f696e7436000000000d00000070616e64615f6a6f696e743700000000070000000000000000000000000000009a9999999999b93f9a9999999999c93f343333333333d33f9a9999999999d93f000000000000e03f343333333333e33f07000000000000000000000000000000000000000000e0bf000000000000f0bf000000000000f8bf00000000000000c000000000000004c000000000000008c00700000000000000000000000000d03f000000000000f43f00000000000002400000000000000a40000000000000114000000000000015400000000000001940";
+    const CMD_GOLDEN: &str = "000100000000000040420f000100000000000000070000000d00000070616e64615f6a6f696e7431000000000d00000070616e64615f6a6f696e7432000000000d00000070616e64615f6a6f696e7433000000000d00000070616e64615f6a6f696e7434000000000d00000070616e64615f6a6f696e7435000000000d00000070616e64615f6a6f696e7436000000000d00000070616e64615f6a6f696e743700000000000000000000000007000000000000000000000000000cc000000000000004c0000000000000f8bf000000000000e0bf000000000000e03f000000000000f83f0000000000000440";
+    const POSE_GOLDEN: &str = "00010000010000000200000005000000626173650000000000000000000000000000e03f000000000000d0bf000000000000c03f0000000000000000000000000000f03f00000000000000000000000000000000";
+    const TWIST_GOLDEN: &str = "00010000010000000200000005000000626173650000000000000000000000000000f03f00000000000000400000000000000840000000000000f0bf00000000000000c000000000000008c0";
+
+    #[test]
+    fn joint_state_is_byte_identical_to_rosbags() {
+        let m = JointState {
+            header: Header {
+                stamp: Time {
+                    sec: 3,
+                    nanosec: 4_000_000,
+                },
+                frame_id: String::new(),
+            },
+            name: names(),
+            position: (0..7).map(|i| i as f64 * 0.1).collect(),
+            velocity: (0..7).map(|i| (-i) as f64 * 0.5).collect(),
+            effort: (0..7).map(|i| i as f64 + 0.25).collect(),
+        };
+        let b = m.encode();
+        assert_eq!(hex(&b), JS_GOLDEN);
+        assert_eq!(JointState::decode(&b).unwrap(), m);
+    }
+
+    #[test]
+    fn effort_command_is_byte_identical_to_rosbags() {
+        let m = JointState {
+            header: Header {
+                stamp: Time::from_ns(1_000_000),
+                frame_id: String::new(),
+            },
+            name: names(),
+            position: vec![],
+            velocity: vec![],
+            effort: (0..7).map(|i| i as f64 - 3.5).collect(),
+        };
+        assert_eq!(hex(&m.encode()), CMD_GOLDEN);
+        assert_eq!(JointState::decode(&m.encode()).unwrap(), m);
+    }
+
+    #[test]
+    fn pose_and_twist_are_byte_identical_to_rosbags() {
+        let h = Header {
+            stamp: Time { sec: 1, nanosec: 2 },
+            frame_id: "base".into(),
+        };
+        let p = PoseStamped {
+            header: h.clone(),
+            position: [0.5, -0.25, 0.125],
+            orientation: [0.0, 1.0, 0.0, 0.0],
+        };
+        assert_eq!(hex(&p.encode()), POSE_GOLDEN);
+        assert_eq!(PoseStamped::decode(&p.encode()).unwrap(), p);
+        let t = TwistStamped {
+            header: h,
+            linear: [1.0, 2.0, 3.0],
+            angular: [-1.0, -2.0, -3.0],
+        };
+        assert_eq!(hex(&t.encode()), TWIST_GOLDEN);
+        assert_eq!(TwistStamped::decode(&t.encode()).unwrap(), t);
+    }
+
+    #[test]
+    fn truncations_of_a_valid_message_are_errors() {
+        let b = JointState {
+            name: names(),
+            effort: vec![1.0; 7],
+            ..Default::default()
+        }
+        .encode();
+        for n in 0..b.len() {
+            assert!(JointState::decode(&b[..n]).is_err(), "prefix of {n} bytes");
+        }
+        assert!(PoseStamped::decode(b"garbage!").is_err());
+    }
+
+    #[test]
+    fn rotation_attachment_round_trips_bit_for_bit() {
+        let r = tspvc::model::rot_x(0.3) * tspvc::model::rot_z(-1.1);
+        assert_eq!(parse_rotation_attachment(&rotation_attachment(&r)), Some(r));
+        assert_eq!(parse_rotation_attachment(&[0u8; 71]), None);
+        let p = PoseStamped::from_matrix(Header::default(), &Vector3::zeros(), &r);
+        let back = p.rotation().unwrap();
+        assert!((back - r).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn time_from_ns_handles_negative_and_large_values() {
+        assert_eq!(
+            Time::from_ns(1_500_000_000),
+            Time {
+                sec: 1,
+                nanosec: 500_000_000
+            }
+        );
+        assert_eq!(
+            Time::from_ns(-1),
+            Time {
+                sec: -1,
+                nanosec: 999_999_999
+            }
+        );
+        assert_eq!(Time::from_ns(-1).ns(), -1);
+        assert_eq!(
+            Time::from_secs(0.003),
+            Time {
+                sec: 0,
+                nanosec: 3_000_000
+            }
+        );
+    }
+
+    #[test]
+    fn ros2msg_definitions_name_their_dependencies() {
+        let d = ros2msg_definition(TYPE_POSE_STAMPED).unwrap();
+        assert!(d.contains("MSG: geometry_msgs/Quaternion"));
+        assert!(d.contains("MSG: builtin_interfaces/Time"));
+        assert!(ros2msg_definition("x/msg/Y").is_none());
+    }
+}

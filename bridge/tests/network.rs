@@ -1,0 +1,610 @@
+//! The bridge over zenoh on loopback: each test spawns the built `tspvc-bridge` binary as separate processes
+//! on 127.0.0.1 with its own ports, bounds every wait, and kills its children on the way out (also on a
+//! panic). No timing is asserted.
+
+use serde_json::Value;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tspvc::config::Nullspace;
+use tspvc::model::Model;
+use tspvc::path::PathDescription;
+use tspvc::plan::{Plan, PlanConfig};
+use tspvc_bridge::msgs::JointState;
+use tspvc_sim::plant::PlantConfig;
+use tspvc_sim::run::{run, RunLimits, RunMetrics};
+use tspvc_sim::study::study_controller;
+use zenoh::Wait;
+
+const BIN: &str = env!("CARGO_BIN_EXE_tspvc-bridge");
+/// Upper bound of any single wait of a test.
+const LONG: Duration = Duration::from_secs(90);
+
+fn endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
+fn scratch(test: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("bridge")
+        .join(test);
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A node process: stdout and stderr go to files; killed when dropped.
+struct Node {
+    name: String,
+    child: Option<Child>,
+    out: PathBuf,
+    err: PathBuf,
+    status: Option<ExitStatus>,
+}
+
+impl Node {
+    fn spawn(dir: &Path, name: &str, args: &[&str]) -> Node {
+        let out = dir.join(format!("{name}.out"));
+        let err = dir.join(format!("{name}.err"));
+        let child = Command::new(BIN)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(fs::File::create(&out).unwrap())
+            .stderr(fs::File::create(&err).unwrap())
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {BIN}: {e}"));
+        Node {
+            name: name.into(),
+            child: Some(child),
+            out,
+            err,
+            status: None,
+        }
+    }
+
+    fn stderr(&self) -> String {
+        fs::read_to_string(&self.err).unwrap_or_default()
+    }
+
+    fn stdout(&self) -> String {
+        fs::read_to_string(&self.out).unwrap_or_default()
+    }
+
+    /// Waits until stderr contains `text`; false after `timeout` or when the process ended without it.
+    fn wait_for(&mut self, text: &str, timeout: Duration) -> bool {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if self.stderr().contains(text) {
+                return true;
+            }
+            if self.try_status().is_some() {
+                return self.stderr().contains(text);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        false
+    }
+
+    fn try_status(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            if let Some(c) = self.child.as_mut() {
+                self.status = c.try_wait().ok().flatten();
+            }
+        }
+        self.status
+    }
+
+    /// Waits for the exit (killing the process after `timeout`, which fails the test).
+    fn wait(&mut self, timeout: Duration) -> ExitStatus {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if let Some(s) = self.try_status() {
+                return s;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.kill();
+        panic!(
+            "{} did not exit within {timeout:?}; stderr:\n{}",
+            self.name,
+            self.stderr()
+        );
+    }
+
+    fn interrupt(&mut self) {
+        if let Some(c) = self.child.as_ref() {
+            if self.status.is_none() {
+                // SAFETY: kill(2) on our own child's pid.
+                unsafe {
+                    libc::kill(c.id() as libc::pid_t, libc::SIGINT);
+                }
+            }
+        }
+    }
+
+    /// SIGINT, then the exit status.
+    fn stop(&mut self) -> ExitStatus {
+        self.interrupt();
+        self.wait(Duration::from_secs(20))
+    }
+
+    fn kill(&mut self) {
+        if let Some(c) = self.child.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    /// The last JSON line (plant, record) or the whole stdout (controller --json) as JSON.
+    fn json(&self) -> Value {
+        let out = self.stdout();
+        serde_json::from_str(out.trim())
+            .or_else(|_| {
+                let line = out.lines().rev().find(|l| l.starts_with('{')).unwrap_or("");
+                serde_json::from_str(line)
+            })
+            .unwrap_or_else(|e| {
+                panic!(
+                    "{}: stdout is not JSON ({e}):\n{out}\nstderr:\n{}",
+                    self.name,
+                    self.stderr()
+                )
+            })
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        if self.try_status().is_none() {
+            self.kill();
+        }
+    }
+}
+
+fn plant(dir: &Path, port: u16, extra: &[&str]) -> Node {
+    let ep = endpoint(port);
+    let mut a = vec!["plant", "--listen", ep.as_str()];
+    a.extend_from_slice(extra);
+    Node::spawn(dir, "plant", &a)
+}
+
+fn controller(dir: &Path, port: u16, extra: &[&str]) -> Node {
+    let ep = endpoint(port);
+    let mut a = vec!["controller", "--connect", ep.as_str(), "--json"];
+    a.extend_from_slice(extra);
+    Node::spawn(dir, "controller", &a)
+}
+
+fn counter(v: &Value, name: &str) -> u64 {
+    v["counters"][name]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no counter {name} in {v}"))
+}
+
+/// The number after `"key":` in JSON text, parsed by Rust (correctly rounded: the bits the writer had).
+fn exact_number(text: &str, key: &str) -> f64 {
+    let pat = format!("\"{key}\":");
+    let i = text
+        .find(&pat)
+        .unwrap_or_else(|| panic!("no {key} in {text}"))
+        + pat.len();
+    let tok: String = text[i..]
+        .trim_start()
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || matches!(c, '-' | '+' | '.' | 'e' | 'E'))
+        .collect();
+    tok.parse()
+        .unwrap_or_else(|_| panic!("{key}: {tok} is not a number"))
+}
+
+/// The in-process reference: `tspvc_sim::run::run` of Controller 3 + PVC (k_γ 12), scenario 1.
+fn reference() -> (Arc<Plan>, tspvc_sim::run::RunOutcome) {
+    let nominal = Model::panda();
+    let model = nominal.perturbed(1.05, 1.0).unwrap();
+    let plan = Arc::new(
+        Plan::new(
+            model,
+            PathDescription::paper_circle(),
+            PlanConfig::default(),
+        )
+        .unwrap(),
+    );
+    let cfg = study_controller(Nullspace::JointPath, true, Some(12.0));
+    let o = run(
+        &plan,
+        &nominal,
+        &cfg,
+        &PlantConfig::default(),
+        &RunLimits::default(),
+        true,
+    )
+    .unwrap();
+    (plan, o)
+}
+
+struct Tick {
+    phase: String,
+    q: Vec<f64>,
+    dq: Vec<f64>,
+    effort: Vec<f64>,
+    tau_cmd: Vec<f64>,
+    tau_sent: Vec<f64>,
+}
+
+fn read_ticks(path: &Path) -> Vec<Tick> {
+    let text = fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("stamp_ns,stage,phase,q1,"));
+    lines
+        .filter(|l| l.split(',').nth(1) == Some("path"))
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let nums = |k: usize| -> Vec<f64> {
+                f[3 + 7 * k..3 + 7 * (k + 1)]
+                    .iter()
+                    .map(|s| s.parse::<f64>().unwrap())
+                    .collect()
+            };
+            Tick {
+                phase: f[2].to_owned(),
+                q: nums(0),
+                dq: nums(1),
+                effort: nums(2),
+                tau_cmd: nums(3),
+                tau_sent: nums(4),
+            }
+        })
+        .collect()
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn lockstep_run_is_bit_identical_to_the_in_process_run() {
+    let dir = scratch("lockstep_identity");
+    let port = 17101;
+    // Plant first (the controller-first order is the next test); generous timeouts: a loaded machine must
+    // not turn a slow tick into a fault here.
+    let mut p = plant(&dir, port, &["--command-timeout-ms", "20000"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let ticks_path = dir.join("ticks.csv");
+    let tp = ticks_path.to_str().unwrap();
+    let mut c = controller(
+        &dir,
+        port,
+        &["--ticks-out", tp, "--state-timeout-ms", "20000"],
+    );
+    let (_, reference) = reference();
+    let status = c.wait(LONG);
+    assert!(status.success(), "controller failed:\n{}", c.stderr());
+    let report = c.json();
+    assert_eq!(report["start"], "reset", "{report}");
+    assert!(report["aborted"].is_null(), "{report}");
+
+    // Every tick: the same measurement and the same commanded torque, bit for bit.
+    let ticks = read_ticks(&ticks_path);
+    let recs = &reference.records;
+    assert_eq!(ticks.len(), recs.len(), "number of ticks");
+    let lim = Model::panda().limits;
+    for (k, (t, r)) in ticks.iter().zip(recs.iter()).enumerate() {
+        assert_eq!(bits(&t.q), bits(r.q.as_slice()), "q at tick {k}");
+        assert_eq!(bits(&t.dq), bits(r.dq.as_slice()), "dq at tick {k}");
+        assert_eq!(
+            bits(&t.tau_cmd),
+            bits(r.command.tau.as_slice()),
+            "tau at tick {k}"
+        );
+        // What was sent is the clamped command, which is what the in-process plant applied.
+        let clamped: Vec<f64> = (0..7)
+            .map(|i| r.command.tau[i].clamp(lim.tau_min[i], lim.tau_max[i]))
+            .collect();
+        assert_eq!(bits(&t.tau_sent), bits(&clamped), "sent tau at tick {k}");
+        assert_eq!(
+            bits(&t.tau_sent),
+            bits(r.tau_applied.as_slice()),
+            "applied tau at tick {k}"
+        );
+        if k > 0 {
+            // The state reports the torque applied in the previous step.
+            assert_eq!(
+                bits(&t.effort),
+                bits(recs[k - 1].tau_applied.as_slice()),
+                "effort at tick {k}"
+            );
+        }
+        let phase = match r.command.diag.phase {
+            tspvc::controller::Phase::Settling => "settling",
+            tspvc::controller::Phase::Path => "path",
+            tspvc::controller::Phase::Done => "done",
+        };
+        assert_eq!(t.phase, phase, "phase at tick {k}");
+    }
+
+    // The same metrics: integers equal, every float equal to the bit (parsed from the JSON text by Rust).
+    let m: RunMetrics = serde_json::from_value(report["metrics"].clone()).unwrap();
+    let want = &reference.metrics;
+    assert!(want.completed && m.completed);
+    assert_eq!(
+        (
+            m.torque_violation_ticks,
+            m.infeasible_ticks,
+            m.velocity_limit_ticks,
+            m.position_limit_ticks,
+            m.ticks,
+            m.settle_ticks
+        ),
+        (
+            want.torque_violation_ticks,
+            want.infeasible_ticks,
+            want.velocity_limit_ticks,
+            want.position_limit_ticks,
+            want.ticks,
+            want.settle_ticks
+        )
+    );
+    let text = c.stdout();
+    let metrics_text = &text[text.find("\"metrics\"").unwrap()..];
+    for (key, v) in [
+        ("t", want.t),
+        ("dp", want.dp),
+        ("rmse_pos_mm", want.rmse_pos_mm),
+        ("rmse_angle_rad", want.rmse_angle_rad),
+        ("emax_pos_mm", want.emax_pos_mm),
+        ("emax_angle_rad", want.emax_angle_rad),
+        ("max_torque_excess_nm", want.max_torque_excess_nm),
+        ("min_gamma", want.min_gamma),
+    ] {
+        assert_eq!(
+            exact_number(metrics_text, key).to_bits(),
+            v.to_bits(),
+            "metric {key}: network {} vs in process {v}",
+            exact_number(metrics_text, key)
+        );
+    }
+    let ps = {
+        assert!(p.stop().success(), "plant:\n{}", p.stderr());
+        p.json()
+    };
+    assert_eq!(counter(&ps, "resets"), 1);
+    assert_eq!(counter(&ps, "commands"), recs.len() as u64);
+    assert_eq!(counter(&ps, "malformed"), 0);
+}
+
+#[test]
+fn controller_started_before_the_plant_finds_it_and_completes() {
+    let dir = scratch("controller_first");
+    let port = 17102;
+    let mut c = controller(&dir, port, &["--state-timeout-ms", "20000"]);
+    assert!(c.wait_for("asking", Duration::from_secs(30)) || c.wait_for("T_nom", LONG));
+    std::thread::sleep(Duration::from_millis(800));
+    assert!(
+        c.try_status().is_none(),
+        "the controller gave up without a plant:\n{}",
+        c.stderr()
+    );
+    let mut p = plant(&dir, port, &["--command-timeout-ms", "20000"]);
+    let status = c.wait(LONG);
+    assert!(status.success(), "controller:\n{}", c.stderr());
+    let r = c.json();
+    assert_eq!(r["start"], "reset");
+    assert_eq!(r["metrics"]["completed"], true, "{r}");
+    assert!(p.stop().success());
+    assert_eq!(counter(&p.json(), "resets"), 1);
+}
+
+#[test]
+fn plant_that_refuses_reset_gets_the_approach_move_then_the_path() {
+    let dir = scratch("refuse_reset");
+    let port = 17103;
+    let mut p = plant(
+        &dir,
+        port,
+        &["--refuse-reset", "--command-timeout-ms", "20000"],
+    );
+    let mut c = controller(&dir, port, &["--state-timeout-ms", "20000"]);
+    let status = c.wait(LONG);
+    assert!(status.success(), "controller:\n{}", c.stderr());
+    let r = c.json();
+    assert_eq!(r["start"], "refused", "{r}");
+    let ap = &r["approach"];
+    assert!(ap["duration"].as_f64().unwrap() >= 1.0, "{ap}");
+    assert!(ap["ticks"].as_u64().unwrap() as f64 >= ap["duration"].as_f64().unwrap() / 1e-3);
+    // It started at the plant's ready pose and ended at the planned start.
+    let from: Vec<f64> = serde_json::from_value(ap["from"].clone()).unwrap();
+    assert!((from[3] + 2.2).abs() < 1e-9, "{from:?}");
+    assert_eq!(r["path_started"], true);
+    assert_eq!(r["metrics"]["completed"], true, "{r}");
+    let err = c.stderr();
+    let (i_ap, i_path) = (
+        err.find("approach done").expect("approach finished"),
+        err.find("path controller started").expect("path started"),
+    );
+    assert!(i_ap < i_path);
+    assert!(p.stop().success());
+    let ps = p.json();
+    assert!(counter(&ps, "resets_refused") >= 1);
+    assert_eq!(counter(&ps, "resets"), 0);
+    assert_eq!(
+        counter(&ps, "clamped"),
+        0,
+        "the approach stays inside the torque limits"
+    );
+}
+
+#[test]
+fn killing_the_controller_mid_run_triggers_the_plant_safe_command() {
+    let dir = scratch("kill_controller");
+    let port = 17104;
+    let mut p = plant(&dir, port, &["--command-timeout-ms", "100"]);
+    let mut c = controller(
+        &dir,
+        port,
+        &["--duration", "600", "--state-timeout-ms", "20000"],
+    );
+    assert!(
+        c.wait_for("path controller started", LONG),
+        "controller:\n{}",
+        c.stderr()
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(
+        c.try_status().is_none(),
+        "the controller ended early:\n{}",
+        c.stderr()
+    );
+    c.kill();
+    assert!(
+        p.wait_for("safe command engaged", Duration::from_secs(30)),
+        "plant:\n{}",
+        p.stderr()
+    );
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(p.stop().success(), "the plant must stop cleanly on SIGINT");
+    let ps = p.json();
+    assert!(counter(&ps, "safe_events") >= 1);
+    assert!(counter(&ps, "safe_steps") >= 1);
+    assert!(counter(&ps, "commands") > 100);
+}
+
+#[test]
+fn killing_the_plant_makes_the_controller_report_stale_state() {
+    let dir = scratch("kill_plant");
+    let port = 17105;
+    let mut p = plant(&dir, port, &["--command-timeout-ms", "20000"]);
+    let mut c = controller(
+        &dir,
+        port,
+        &["--duration", "600", "--state-timeout-ms", "300"],
+    );
+    assert!(
+        c.wait_for("path controller started", LONG),
+        "controller:\n{}",
+        c.stderr()
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    p.kill();
+    let status = c.wait(Duration::from_secs(30));
+    assert_eq!(status.code(), Some(3), "controller:\n{}", c.stderr());
+    let r = c.json();
+    let why = r["aborted"].as_str().unwrap_or("");
+    assert!(why.starts_with("stale state"), "{r}");
+    assert!(c.stderr().contains("commands stopped"));
+    assert!(
+        r["metrics"].is_object(),
+        "the metrics of the partial run are reported"
+    );
+}
+
+#[test]
+fn garbage_on_the_command_and_state_keys_is_dropped_and_counted() {
+    let dir = scratch("garbage");
+    let (port, cport) = (17106, 17116);
+    let mut p = plant(&dir, port, &["--command-timeout-ms", "20000"]);
+    let cep = endpoint(cport);
+    let mut c = controller(
+        &dir,
+        port,
+        &[
+            "--listen",
+            cep.as_str(),
+            "--duration",
+            "20",
+            "--state-timeout-ms",
+            "20000",
+        ],
+    );
+    assert!(
+        c.wait_for("path controller started", LONG),
+        "{}",
+        c.stderr()
+    );
+    // A zenoh session of our own, linked to both nodes.
+    let mut cfg = zenoh::Config::default();
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    cfg.insert_json5("listen/endpoints", "[]").unwrap();
+    cfg.insert_json5(
+        "connect/endpoints",
+        &serde_json::to_string(&[endpoint(port), cep.clone()]).unwrap(),
+    )
+    .unwrap();
+    let s = zenoh::open(cfg).wait().unwrap();
+    // Wait until both links carry data: a state from the plant and diagnostics from the controller.
+    let js = s
+        .declare_subscriber("tspvc/panda/joint_states")
+        .wait()
+        .unwrap();
+    let diag = s
+        .declare_subscriber("tspvc/panda/diagnostics")
+        .wait()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    assert!(js.recv_deadline(deadline).is_ok(), "no state");
+    assert!(diag.recv_deadline(deadline).is_ok(), "no diagnostics");
+    let garbage: [&[u8]; 4] = [
+        b"",
+        b"\x00\x01\x00\x00\xff\xff\xff\xff",
+        b"not cdr at all",
+        &[0u8, 1, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 5, 0, 0, 0],
+    ];
+    for g in garbage {
+        s.put("tspvc/panda/effort_command", g.to_vec())
+            .wait()
+            .unwrap();
+        s.put("tspvc/panda/joint_states", g.to_vec())
+            .wait()
+            .unwrap();
+    }
+    // A well-formed command with seven torques but for no state the plant published.
+    let bogus = JointState {
+        effort: vec![1.0; 7],
+        ..Default::default()
+    };
+    s.put("tspvc/panda/effort_command", bogus.encode())
+        .wait()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    drop(js);
+    drop(diag);
+    s.close().wait().unwrap();
+    let status = c.wait(LONG);
+    assert!(status.success(), "the run goes on:\n{}", c.stderr());
+    let r = c.json();
+    assert!(r["aborted"].is_null(), "{r}");
+    assert!(counter(&r, "malformed") >= 4, "{r}");
+    assert!(
+        p.stop().success(),
+        "the plant does not crash:\n{}",
+        p.stderr()
+    );
+    let ps = p.json();
+    assert!(counter(&ps, "malformed") >= 4, "{ps}");
+    assert!(counter(&ps, "out_of_sequence") >= 1, "{ps}");
+    assert!(p.stderr().contains("malformed command dropped"));
+}
+
+#[test]
+fn plant_without_a_reset_service_gets_the_approach_move_then_the_path() {
+    let dir = scratch("no_reset_service");
+    let port = 17107;
+    let mut p = plant(
+        &dir,
+        port,
+        &["--no-reset-service", "--command-timeout-ms", "20000"],
+    );
+    let mut c = controller(&dir, port, &["--state-timeout-ms", "20000"]);
+    let status = c.wait(LONG);
+    assert!(status.success(), "controller:\n{}", c.stderr());
+    let r = c.json();
+    assert_eq!(r["start"], "no_reset_service", "{r}");
+    assert!(r["approach"]["ticks"].as_u64().unwrap() > 1000, "{r}");
+    assert_eq!(r["metrics"]["completed"], true, "{r}");
+    assert!(p.stop().success());
+    let ps = p.json();
+    assert_eq!(counter(&ps, "resets") + counter(&ps, "resets_refused"), 0);
+}
