@@ -12,7 +12,6 @@
 
 use crate::approach::{Approach, ApproachConfig};
 use crate::cdr::CdrWriter;
-use crate::metrics::MetricsAccumulator;
 use crate::msgs::{
     parse_rotation_attachment, DiagnosticsMsg, Header, JointState, PoseStamped, Stage, Time,
     TwistStamped, TYPE_JOINT_STATE,
@@ -37,6 +36,7 @@ use tspvc::model::{Data, Model, Vector7, NJ};
 use tspvc::path::PathDescription;
 use tspvc::plan::{Plan, PlanConfig};
 use tspvc_sim::recorder::{join_tick_writer, spawn_tick_writer, TickSender, TickWriterHandle};
+use tspvc_sim::run::MetricsAccumulator;
 use tspvc_sim::run::{RunLimits, RunMetrics, TickRecord};
 use tspvc_sim::study::study_controller;
 use zenoh::pubsub::Publisher;

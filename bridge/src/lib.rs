@@ -5,7 +5,6 @@
 //! - [`protocol`]: the key expressions, encodings and QoS of one robot; [`session`]: opening a session;
 //! - [`plant_node`], [`controller_node`], [`record_node`]: one loop per node; [`bench`]: the benchmark;
 //! - [`approach`]: the joint-space move to the planned start against a plant that refuses reset;
-//! - [`metrics`]: the run metrics of `tspvc_sim::run`, accumulated tick by tick over the network.
 //!
 //! The bridge moves messages; the control laws are `tspvc::controller::Controller` and [`approach`].
 
@@ -13,7 +12,6 @@ pub mod approach;
 pub mod bench;
 pub mod cdr;
 pub mod controller_node;
-pub mod metrics;
 pub mod msgs;
 pub mod plant_node;
 pub mod protocol;

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use tspvc::config::{ConfigError, ControllerConfig};
 use tspvc::controller::{Command, Controller, Measurement, Phase, StepStatus};
-use tspvc::model::{Model, Vector7, NJ};
+use tspvc::model::{Limits, Model, Vector7, NJ};
 use tspvc::plan::Plan;
 
 /// One tick as recorded: the controller's measurement, command and diagnostics, and the plant's truth.
@@ -113,18 +113,15 @@ pub fn run(
 ) -> Result<RunOutcome, RunError> {
     let mut controller = Controller::new(plan.clone(), ctrl.clone())?;
     let mut plant = Plant::new(nominal, plant_cfg.clone(), plan.q_start())?;
-    let t_nom = plan.t_nom();
     let dt = ctrl.dt;
-    let max_path_ticks = (limits.time_factor * t_nom / dt).ceil() as u64;
-    let max_settle = (ctrl.settle_max_time / dt).ceil() as u64 + 1;
-    let lim = plan.model.limits;
+    let mut acc = MetricsAccumulator::new(
+        plan.model.limits,
+        *limits,
+        plan.t_nom(),
+        dt,
+        ctrl.settle_max_time,
+    );
     let mut records = Vec::new();
-    let (mut sum_p2, mut sum_a2, mut emax_p, mut emax_a) = (0.0, 0.0, 0.0f64, 0.0f64);
-    let (mut viol_ticks, mut max_excess, mut min_gamma) = (0u64, 0.0f64, 1.0f64);
-    let mut path_ticks = 0u64;
-    let (mut vel_ticks, mut pos_ticks) = (0u64, 0u64);
-    let mut settle_ticks = 0u64;
-    let mut tail = 0u64;
     loop {
         let m: Measurement = plant.measure();
         let cmd = controller.step(&m);
@@ -138,33 +135,7 @@ pub fn run(
             w: Vector3::zeros(),
         });
         let r_d = plan.path.eval(cmd.diag.s).r;
-        match cmd.diag.phase {
-            Phase::Settling => settle_ticks += 1,
-            Phase::Path => {
-                path_ticks += 1;
-                let ep = (cmd.diag.p_d - tcp.p).norm();
-                let ea = angle_between(&tcp.r, &r_d);
-                sum_p2 += ep * ep;
-                sum_a2 += ea * ea;
-                emax_p = emax_p.max(ep);
-                emax_a = emax_a.max(ea);
-                let excess = (0..NJ)
-                    .map(|i| (cmd.tau[i] - lim.tau_max[i]).max(lim.tau_min[i] - cmd.tau[i]))
-                    .fold(0.0, f64::max);
-                if excess > 1e-9 {
-                    viol_ticks += 1;
-                }
-                max_excess = max_excess.max(excess);
-                min_gamma = min_gamma.min(cmd.diag.gamma);
-                if (0..NJ).any(|i| m.dq[i].abs() > lim.qd_max[i]) {
-                    vel_ticks += 1;
-                }
-                if (0..NJ).any(|i| m.q[i] < lim.q_min[i] || m.q[i] > lim.q_max[i]) {
-                    pos_ticks += 1;
-                }
-            }
-            Phase::Done => tail += 1,
-        }
+        acc.push(&m, &tcp.p, &tcp.r, &cmd, &r_d);
         plant.step(&cmd.tau)?;
         if record {
             records.push(TickRecord {
@@ -178,35 +149,138 @@ pub fn run(
                 r_d,
             });
         }
-        let stop = limits.stop_on_violation && viol_ticks > 0;
-        let done = controller.state().phase == Phase::Done && tail >= limits.tail_ticks;
-        if stop || done || path_ticks >= max_path_ticks || settle_ticks > max_settle {
+        if acc.should_stop(controller.state().phase) {
             break;
         }
     }
     let st = controller.state();
-    let completed = st.t_end.is_some();
-    let t = st.t_end.unwrap_or(path_ticks as f64 * dt);
-    let n = path_ticks.max(1) as f64;
     Ok(RunOutcome {
-        metrics: RunMetrics {
-            completed,
-            t,
-            dp: (t - t_nom) / t_nom,
-            rmse_pos_mm: (sum_p2 / n).sqrt() * 1e3,
-            rmse_angle_rad: (sum_a2 / n).sqrt(),
-            emax_pos_mm: emax_p * 1e3,
-            emax_angle_rad: emax_a,
-            torque_violation_ticks: viol_ticks,
-            max_torque_excess_nm: max_excess,
-            infeasible_ticks: st.infeasible_ticks,
-            min_gamma,
-            velocity_limit_ticks: vel_ticks,
-            position_limit_ticks: pos_ticks,
-            ticks: path_ticks,
-            settle_ticks,
-        },
+        metrics: acc.finish(st.t_end, st.infeasible_ticks),
         records,
         counters: plant.counters,
     })
+}
+
+/// The metrics of a run, accumulated tick by tick: [`run`] uses it, and so does the zenoh bridge's controller
+/// node, so a lockstep network run gives the same [`RunMetrics`], bit for bit.
+#[derive(Clone, Debug)]
+pub struct MetricsAccumulator {
+    lim: Limits,
+    limits: RunLimits,
+    t_nom: f64,
+    dt: f64,
+    max_path_ticks: u64,
+    max_settle: u64,
+    sum_p2: f64,
+    sum_a2: f64,
+    emax_p: f64,
+    emax_a: f64,
+    viol_ticks: u64,
+    max_excess: f64,
+    min_gamma: f64,
+    path_ticks: u64,
+    vel_ticks: u64,
+    pos_ticks: u64,
+    settle_ticks: u64,
+    tail: u64,
+}
+
+impl MetricsAccumulator {
+    /// `lim`: the controller model's limits; `t_nom`: the plan's T_nom; `dt`: the control interval;
+    /// `settle_max_time`: the controller's.
+    pub fn new(lim: Limits, limits: RunLimits, t_nom: f64, dt: f64, settle_max_time: f64) -> Self {
+        MetricsAccumulator {
+            lim,
+            limits,
+            t_nom,
+            dt,
+            max_path_ticks: (limits.time_factor * t_nom / dt).ceil() as u64,
+            max_settle: (settle_max_time / dt).ceil() as u64 + 1,
+            sum_p2: 0.0,
+            sum_a2: 0.0,
+            emax_p: 0.0,
+            emax_a: 0.0,
+            viol_ticks: 0,
+            max_excess: 0.0,
+            min_gamma: 1.0,
+            path_ticks: 0,
+            vel_ticks: 0,
+            pos_ticks: 0,
+            settle_ticks: 0,
+            tail: 0,
+        }
+    }
+
+    /// One tick: the measurement, the TCP it reported (p_e, R_e: the plant's truth), the command, and R_d(s).
+    pub fn push(
+        &mut self,
+        m: &Measurement,
+        p_e: &Vector3<f64>,
+        r_e: &Matrix3<f64>,
+        cmd: &Command,
+        r_d: &Matrix3<f64>,
+    ) {
+        let lim = &self.lim;
+        match cmd.diag.phase {
+            Phase::Settling => self.settle_ticks += 1,
+            Phase::Path => {
+                self.path_ticks += 1;
+                let ep = (cmd.diag.p_d - p_e).norm();
+                let ea = angle_between(r_e, r_d);
+                self.sum_p2 += ep * ep;
+                self.sum_a2 += ea * ea;
+                self.emax_p = self.emax_p.max(ep);
+                self.emax_a = self.emax_a.max(ea);
+                let excess = (0..NJ)
+                    .map(|i| (cmd.tau[i] - lim.tau_max[i]).max(lim.tau_min[i] - cmd.tau[i]))
+                    .fold(0.0, f64::max);
+                if excess > 1e-9 {
+                    self.viol_ticks += 1;
+                }
+                self.max_excess = self.max_excess.max(excess);
+                self.min_gamma = self.min_gamma.min(cmd.diag.gamma);
+                if (0..NJ).any(|i| m.dq[i].abs() > lim.qd_max[i]) {
+                    self.vel_ticks += 1;
+                }
+                if (0..NJ).any(|i| m.q[i] < lim.q_min[i] || m.q[i] > lim.q_max[i]) {
+                    self.pos_ticks += 1;
+                }
+            }
+            Phase::Done => self.tail += 1,
+        }
+    }
+
+    /// The stop rule of `run` after the command of a tick was applied; `phase_after` is the controller's
+    /// phase after the tick.
+    pub fn should_stop(&self, phase_after: Phase) -> bool {
+        let stop = self.limits.stop_on_violation && self.viol_ticks > 0;
+        let done = phase_after == Phase::Done && self.tail >= self.limits.tail_ticks;
+        stop || done
+            || self.path_ticks >= self.max_path_ticks
+            || self.settle_ticks > self.max_settle
+    }
+
+    /// The metrics; `t_end` and `infeasible_ticks` come from the controller's state.
+    pub fn finish(&self, t_end: Option<f64>, infeasible_ticks: u64) -> RunMetrics {
+        let completed = t_end.is_some();
+        let t = t_end.unwrap_or(self.path_ticks as f64 * self.dt);
+        let n = self.path_ticks.max(1) as f64;
+        RunMetrics {
+            completed,
+            t,
+            dp: (t - self.t_nom) / self.t_nom,
+            rmse_pos_mm: (self.sum_p2 / n).sqrt() * 1e3,
+            rmse_angle_rad: (self.sum_a2 / n).sqrt(),
+            emax_pos_mm: self.emax_p * 1e3,
+            emax_angle_rad: self.emax_a,
+            torque_violation_ticks: self.viol_ticks,
+            max_torque_excess_nm: self.max_excess,
+            infeasible_ticks,
+            min_gamma: self.min_gamma,
+            velocity_limit_ticks: self.vel_ticks,
+            position_limit_ticks: self.pos_ticks,
+            ticks: self.path_ticks,
+            settle_ticks: self.settle_ticks,
+        }
+    }
 }
