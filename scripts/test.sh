@@ -4,12 +4,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+echo "== Python environment =="
+scripts/pyenv.sh
+echo "== FMUs =="
+scripts/build-fmus.sh
+
 echo "== Rust tests (release) =="
 cargo test --workspace --release
 
 if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
-  echo "== Python environment =="
-  scripts/pyenv.sh
   echo "== Python cross-checks =="
   cargo build --release -p tspvc-plant-sim --bin tspvc
   cargo build --release -p tspvc-bridge --bin tspvc-bridge

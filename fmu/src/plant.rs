@@ -1,0 +1,391 @@
+//! The `panda_plant` FMU: the simulated Panda of [`tspvc_sim::plant`] (forward dynamics, RK4, actuator
+//! saturation, optional friction), with the controller FMU's names for its signals so that a master wires
+//! outputs to inputs by name.
+//!
+//! `fmi2DoStep(t, h)` applies the input `tau` (clipped at the actuator limits when `saturate_torque`) over
+//! [t, t + h] with ceil(h / `integrator_step`) RK4 steps of equal length, then publishes the state at t + h
+//! and `tau_applied`. h may vary from step to step. Outputs in Initialization Mode are those of `q0`, `dq0`.
+
+use crate::model::{Ctx, FmuModel, ModelInfo, StepOk};
+use crate::variables::*;
+use crate::{load_nominal, quat};
+use tspvc::controller::Measurement;
+use tspvc::ik::PANDA_QR;
+use tspvc::model::{Model, Vector7, NJ};
+use tspvc_sim::plant::{Plant, PlantConfig};
+
+/// The variables of the plant FMU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Key {
+    Q0(usize),
+    Dq0(usize),
+    MassScale,
+    LengthScale,
+    TcpOffset,
+    SaturateTorque,
+    Friction,
+    IntegratorStep,
+    Tau(usize),
+    Q(usize),
+    Dq(usize),
+    Pe(usize),
+    QuatE(usize),
+    Ve(usize),
+    We(usize),
+    TauApplied(usize),
+}
+
+/// The published outputs.
+#[derive(Clone, Copy, Debug)]
+struct Outputs {
+    q: [f64; NJ],
+    dq: [f64; NJ],
+    p_e: [f64; 3],
+    quat_e: [f64; 4],
+    v_e: [f64; 3],
+    w_e: [f64; 3],
+    tau_applied: [f64; NJ],
+}
+
+impl Outputs {
+    fn of(plant: &mut Plant) -> Outputs {
+        let m: Measurement = plant.measure();
+        let tcp = m.tcp.expect("the plant always measures its TCP");
+        Outputs {
+            q: std::array::from_fn(|i| m.q[i]),
+            dq: std::array::from_fn(|i| m.dq[i]),
+            p_e: [tcp.p.x, tcp.p.y, tcp.p.z],
+            quat_e: quat::wxyz(&tcp.r),
+            v_e: [tcp.v.x, tcp.v.y, tcp.v.z],
+            w_e: [tcp.w.x, tcp.w.y, tcp.w.z],
+            tau_applied: std::array::from_fn(|i| plant.tau_applied[i]),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Sim {
+    /// The nominal model the plant perturbs (kept to rebuild the plant for another step size).
+    nominal: Model,
+    plant: Plant,
+    out: Outputs,
+}
+
+/// The plant FMU's model.
+#[derive(Clone, Debug)]
+pub struct PlantFmu {
+    q0: [f64; NJ],
+    dq0: [f64; NJ],
+    mass_scale: f64,
+    length_scale: f64,
+    /// None: the model file's.
+    tcp_offset: Option<f64>,
+    saturate_torque: bool,
+    friction: bool,
+    integrator_step: f64,
+    tau: [f64; NJ],
+    sim: Option<Sim>,
+}
+
+impl PlantFmu {
+    fn config(&self, dt: f64, substeps: usize) -> PlantConfig {
+        PlantConfig {
+            mass_scale: self.mass_scale,
+            length_scale: self.length_scale,
+            dt,
+            substeps,
+            saturate_torque: self.saturate_torque,
+            friction: self.friction,
+        }
+    }
+
+    fn nominal(&self, ctx: &Ctx) -> Result<Model, String> {
+        let m = load_nominal(None, ctx.resources)?;
+        match self.tcp_offset {
+            Some(off) => {
+                let mut d = m.description.clone();
+                d.tcp_offset = off;
+                Model::from_description(d, "parameter tcp_offset").map_err(|e| e.to_string())
+            }
+            None => Ok(m),
+        }
+    }
+
+    fn ensure_sim(&mut self, ctx: &Ctx) -> Result<&mut Sim, String> {
+        if self.sim.is_none() {
+            let nominal = self.nominal(ctx)?;
+            let cfg = self.config(self.integrator_step, 1);
+            let mut plant =
+                Plant::new(&nominal, cfg, Vector7::from(self.q0)).map_err(|e| e.to_string())?;
+            plant.dq = Vector7::from(self.dq0);
+            let out = Outputs::of(&mut plant);
+            self.sim = Some(Sim {
+                nominal,
+                plant,
+                out,
+            });
+        }
+        Ok(self.sim.as_mut().expect("built above"))
+    }
+}
+
+impl FmuModel for PlantFmu {
+    type Key = Key;
+
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_identifier: "panda_plant",
+            model_name: "panda_plant",
+            description:
+                "Simulated Franka Emika Panda: rigid-body forward dynamics (Gaz et al. 2019 \
+                          parameters), RK4 with the torque held over each step, actuator saturation",
+            variable_step: true,
+            default_start: 0.0,
+            default_stop: 3.0,
+            default_step: PlantConfig::default().dt,
+        }
+    }
+
+    fn variables() -> Vec<Variable<Key>> {
+        let d = PlantConfig::default();
+        let tcp = Model::panda().description.tcp_offset;
+        let mut t = Table::new();
+        t.reals(
+            "q0",
+            NJ,
+            Key::Q0,
+            PARAMETER.unit("rad"),
+            Some(&PANDA_QR),
+            "Initial joint position (default: the ready pose qr)",
+        )
+        .reals(
+            "dq0",
+            NJ,
+            Key::Dq0,
+            PARAMETER.unit("rad/s"),
+            Some(&[0.0; NJ]),
+            "Initial joint velocity",
+        )
+        .real(
+            "mass_scale",
+            Key::MassScale,
+            PARAMETER,
+            Some(d.mass_scale),
+            "Masses and inertias of the true robot x this (the paper's scenario 2: 1.1)",
+        )
+        .real(
+            "length_scale",
+            Key::LengthScale,
+            PARAMETER,
+            Some(d.length_scale),
+            "Lengths of the true robot x this",
+        )
+        .real(
+            "tcp_offset",
+            Key::TcpOffset,
+            PARAMETER.unit("m"),
+            Some(tcp),
+            "TCP offset along the flange z-axis before length scaling (default: the model file's)",
+        )
+        .boolean(
+            "saturate_torque",
+            Key::SaturateTorque,
+            PARAMETER,
+            Some(d.saturate_torque),
+            "Clip the applied torque at the actuator limits",
+        )
+        .boolean(
+            "friction",
+            Key::Friction,
+            PARAMETER,
+            Some(d.friction),
+            "Add the Gaz et al. (2019) joint friction",
+        )
+        .real(
+            "integrator_step",
+            Key::IntegratorStep,
+            PARAMETER.unit("s"),
+            Some(d.dt),
+            "Largest RK4 step; a communication step h takes ceil(h / integrator_step) equal steps",
+        )
+        .reals(
+            "tau",
+            NJ,
+            Key::Tau,
+            INPUT_DISCRETE.unit("N.m"),
+            Some(&[0.0; NJ]),
+            "Commanded joint torque, held over the step",
+        )
+        .reals("q", NJ, Key::Q, OUTPUT.unit("rad"), None, "Joint position")
+        .reals(
+            "dq",
+            NJ,
+            Key::Dq,
+            OUTPUT.unit("rad/s"),
+            None,
+            "Joint velocity",
+        )
+        .reals(
+            "p_e",
+            3,
+            Key::Pe,
+            OUTPUT.unit("m"),
+            None,
+            "TCP position (true kinematics), base frame",
+        )
+        .reals(
+            "quat_e",
+            4,
+            Key::QuatE,
+            OUTPUT,
+            None,
+            "TCP orientation, unit quaternion w, x, y, z (w >= 0)",
+        )
+        .reals(
+            "v_e",
+            3,
+            Key::Ve,
+            OUTPUT.unit("m/s"),
+            None,
+            "TCP linear velocity, base frame",
+        )
+        .reals(
+            "w_e",
+            3,
+            Key::We,
+            OUTPUT.unit("rad/s"),
+            None,
+            "TCP angular velocity, base frame",
+        )
+        .reals(
+            "tau_applied",
+            NJ,
+            Key::TauApplied,
+            OUTPUT_DISCRETE.unit("N.m"),
+            None,
+            "Torque applied over the last step, after actuator saturation",
+        );
+        t.build()
+    }
+
+    fn new() -> Self {
+        let d = PlantConfig::default();
+        PlantFmu {
+            q0: PANDA_QR,
+            dq0: [0.0; NJ],
+            mass_scale: d.mass_scale,
+            length_scale: d.length_scale,
+            tcp_offset: None,
+            saturate_torque: d.saturate_torque,
+            friction: d.friction,
+            integrator_step: d.dt,
+            tau: [0.0; NJ],
+            sim: None,
+        }
+    }
+
+    fn get_real(&mut self, key: Key, ctx: &Ctx) -> Result<f64, String> {
+        use Key::*;
+        match key {
+            Q0(i) => return Ok(self.q0[i]),
+            Dq0(i) => return Ok(self.dq0[i]),
+            MassScale => return Ok(self.mass_scale),
+            LengthScale => return Ok(self.length_scale),
+            IntegratorStep => return Ok(self.integrator_step),
+            Tau(i) => return Ok(self.tau[i]),
+            TcpOffset => {
+                return match self.tcp_offset {
+                    Some(v) => Ok(v),
+                    None => Ok(load_nominal(None, ctx.resources)?.description.tcp_offset),
+                }
+            }
+            _ => {}
+        }
+        let o = &self.ensure_sim(ctx)?.out;
+        Ok(match key {
+            Q(i) => o.q[i],
+            Dq(i) => o.dq[i],
+            Pe(i) => o.p_e[i],
+            QuatE(i) => o.quat_e[i],
+            Ve(i) => o.v_e[i],
+            We(i) => o.w_e[i],
+            TauApplied(i) => o.tau_applied[i],
+            other => return Err(format!("{other:?} is not a Real variable")),
+        })
+    }
+
+    fn set_real(&mut self, key: Key, v: f64, _ctx: &Ctx) -> Result<(), String> {
+        use Key::*;
+        if let Tau(i) = key {
+            self.tau[i] = v;
+            return Ok(());
+        }
+        let positive = |name: &str| {
+            if v > 0.0 {
+                Ok(v)
+            } else {
+                Err(format!("{name} must be positive, got {v}"))
+            }
+        };
+        match key {
+            Q0(i) => self.q0[i] = v,
+            Dq0(i) => self.dq0[i] = v,
+            MassScale => self.mass_scale = positive("mass_scale")?,
+            LengthScale => self.length_scale = positive("length_scale")?,
+            IntegratorStep => self.integrator_step = positive("integrator_step")?,
+            TcpOffset => self.tcp_offset = Some(v),
+            other => return Err(format!("{other:?} cannot be set")),
+        }
+        self.sim = None;
+        Ok(())
+    }
+
+    fn get_boolean(&mut self, key: Key, _ctx: &Ctx) -> Result<bool, String> {
+        match key {
+            Key::SaturateTorque => Ok(self.saturate_torque),
+            Key::Friction => Ok(self.friction),
+            other => Err(format!("{other:?} is not a Boolean variable")),
+        }
+    }
+
+    fn set_boolean(&mut self, key: Key, v: bool, _ctx: &Ctx) -> Result<(), String> {
+        match key {
+            Key::SaturateTorque => self.saturate_torque = v,
+            Key::Friction => self.friction = v,
+            other => return Err(format!("{other:?} cannot be set")),
+        }
+        self.sim = None;
+        Ok(())
+    }
+
+    fn initialize(&mut self, ctx: &Ctx) -> Result<(), String> {
+        self.ensure_sim(ctx)?;
+        ctx.log.event(|| {
+            format!(
+                "fmi2ExitInitializationMode: plant ready at q0 = {:?}, masses x {}, lengths x {}",
+                self.q0, self.mass_scale, self.length_scale
+            )
+        });
+        Ok(())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, _ctx: &Ctx) -> Result<StepOk, String> {
+        let substeps = ((h / self.integrator_step) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+        let cfg = self.config(h, substeps);
+        let tau = Vector7::from(self.tau);
+        let sim = self.sim.as_mut().ok_or("the plant is not initialised")?;
+        let c = sim.plant.config();
+        if c.dt != h || c.substeps != substeps {
+            // Another step size: the same robot and state with another integration step.
+            let old = &sim.plant;
+            let mut p = Plant::new(&sim.nominal, cfg, old.q).map_err(|e| e.to_string())?;
+            p.dq = old.dq;
+            p.tau_applied = old.tau_applied;
+            p.counters = old.counters;
+            sim.plant = p;
+        }
+        sim.plant.step(&tau).map_err(|e| format!("t = {t}: {e}"))?;
+        sim.out = Outputs::of(&mut sim.plant);
+        Ok(StepOk::Ok)
+    }
+}

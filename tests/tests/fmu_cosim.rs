@@ -1,0 +1,288 @@
+//! The two FMUs loaded with libloading and stepped through their C ABI: against each other, against the
+//! plant-sim library and the controller library directly, each compared tick by tick with the in-process
+//! run of the study (C3 + PVC, scenario 1). Also: two controller instances stepped alternately, FMU
+//! states, values in Initialization Mode, effective parameter values, a variable plant step.
+//!
+//! Needs `scripts/build-fmus.sh` first (the test command runs it).
+
+use tspvc::model::NJ;
+use tspvc_tests::host::{Fmu, FUNCTIONS, OK};
+use tspvc_tests::paths::{fmu, CONTROLLER, PLANT};
+use tspvc_tests::reference::*;
+
+const TOL: f64 = 1e-9;
+
+fn load(id: &str) -> Fmu {
+    Fmu::load(&fmu(id)).unwrap_or_else(|e| panic!("{id}: {e}"))
+}
+
+#[test]
+fn both_fmus_export_the_34_functions_and_the_version_strings() {
+    for id in [CONTROLLER, PLANT] {
+        let f = load(id);
+        assert_eq!(f.model_identifier, id);
+        // Fmu::load resolved every one of FUNCTIONS; check the count of the standard's list too.
+        assert_eq!(FUNCTIONS.len(), 25 + 9);
+        let tp = unsafe { std::ffi::CStr::from_ptr((f.api.fmi2GetTypesPlatform)()) };
+        let v = unsafe { std::ffi::CStr::from_ptr((f.api.fmi2GetVersion)()) };
+        assert_eq!(tp.to_str().unwrap(), "default");
+        assert_eq!(v.to_str().unwrap(), "2.0");
+    }
+}
+
+#[test]
+fn controller_and_plant_fmus_reproduce_the_in_process_run() {
+    let sc = Scenario::study_c3_pvc_s1();
+    let reference = sc.run();
+    let want = torques(&reference);
+    let (c, p) = (load(CONTROLLER), load(PLANT));
+    let got = cosim_fmus(&c, &p, want.len(), sc.ctrl.dt);
+    let d = max_abs_diff(&got, &want);
+    println!(
+        "FMU + FMU over {} ticks: max |tau_fmu - tau_in_process| = {d:e} N m",
+        want.len()
+    );
+    assert!(d <= TOL, "max torque difference {d:e} > {TOL:e}");
+    assert!(reference.metrics.completed);
+}
+
+#[test]
+fn controller_fmu_against_the_plant_library_reproduces_the_run() {
+    let sc = Scenario::study_c3_pvc_s1();
+    let want = torques(&sc.run());
+    let c = load(CONTROLLER);
+    let got = cosim_fmu_with_plant_library(&c, &sc, want.len());
+    let d = max_abs_diff(&got, &want);
+    println!("controller FMU + plant library: max |d tau| = {d:e} N m");
+    assert!(d <= TOL, "{d:e}");
+}
+
+#[test]
+fn controller_library_against_the_plant_fmu_reproduces_the_run() {
+    let sc = Scenario::study_c3_pvc_s1();
+    let want = torques(&sc.run());
+    let p = load(PLANT);
+    let got = cosim_controller_library_with_plant_fmu(&p, &sc, want.len());
+    let d = max_abs_diff(&got, &want);
+    println!("controller library + plant FMU: max |d tau| = {d:e} N m");
+    assert!(d <= TOL, "{d:e}");
+}
+
+#[test]
+fn planned_values_are_known_in_initialization_mode() {
+    let sc = Scenario::study_c3_pvc_s1();
+    let f = load(CONTROLLER);
+    let c = f.instantiate("c", false);
+    assert_eq!(c.setup(0.0, None), OK);
+    assert_eq!(c.enter_init(), OK);
+    // Planned on this first get, before fmi2ExitInitializationMode.
+    assert_eq!(c.real("T_nom"), sc.plan.t_nom());
+    assert_eq!(c.reals("q_start", NJ), sc.q_start().to_vec());
+    assert_eq!(c.reals("tau", NJ), vec![0.0; NJ]);
+    assert_eq!(c.integer("phase"), 0);
+    assert_eq!(c.real("s_ddot_max"), 1e300);
+    assert_eq!(c.real("s_ddot_min"), -1e300);
+    let p0 = sc.plan.path.eval(0.0).p;
+    assert_eq!(c.reals("p_d", 3), vec![p0.x, p0.y, p0.z]);
+    assert_eq!(c.exit_init(), OK);
+    assert_eq!(c.real("T_nom"), sc.plan.t_nom());
+    // The plant's outputs in Initialization Mode are those of q0.
+    let pf = load(PLANT);
+    let p = pf.instantiate("p", false);
+    assert_eq!(p.setup(0.0, None), OK);
+    assert_eq!(p.set_real(&pf.vrs("q0", NJ), &sc.q_start()), OK);
+    assert_eq!(p.enter_init(), OK);
+    assert_eq!(p.reals("q", NJ), sc.q_start().to_vec());
+    assert_eq!(p.reals("dq", NJ), vec![0.0; NJ]);
+    let quat = p.reals("quat_e", 4);
+    let n: f64 = quat.iter().map(|x| x * x).sum();
+    assert!((n - 1.0).abs() < 1e-15 && quat[0] >= 0.0);
+}
+
+#[test]
+fn two_controller_instances_stepped_alternately_match_one_at_a_time() {
+    let sc = Scenario::study_c3_pvc_s1();
+    let n = 900;
+    let f = load(CONTROLLER);
+    let pf = load(PLANT);
+    let port = ControllerPort::new(&f);
+    let plant_out = measurement_vrs(&pf);
+    let plant_tau = pf.vrs("tau", NJ);
+    let h = sc.ctrl.dt;
+    // One at a time (each with its own plant).
+    let alone: Vec<Vec<[f64; NJ]>> = (0..2).map(|_| cosim_fmus(&f, &pf, n, h)).collect();
+    assert_eq!(alone[0], alone[1]);
+    // Alternately: two controllers (the second on another circle radius) and two plants, interleaved.
+    let c1 = init_controller(&f, "c1");
+    let c2 = f.instantiate("c2", false);
+    assert_eq!(c2.setup(0.0, None), OK);
+    assert_eq!(c2.set("circle_radius", "0.15"), OK);
+    assert_eq!(c2.enter_init(), OK);
+    assert_eq!(c2.exit_init(), OK);
+    let q1: [f64; NJ] = c1.reals("q_start", NJ).try_into().unwrap();
+    let q2: [f64; NJ] = c2.reals("q_start", NJ).try_into().unwrap();
+    let p1 = init_plant(&pf, "p1", &q1);
+    let p2 = init_plant(&pf, "p2", &q2);
+    let mut y = vec![0.0; MEASUREMENT_LEN];
+    let (mut tau1, mut tau2) = (Vec::new(), Vec::new());
+    let mut t = 0.0;
+    for _ in 0..n {
+        assert_eq!(p1.get_real_into(&plant_out, &mut y), OK);
+        let a = port.tick(&c1, t, h, &y);
+        assert_eq!(p2.get_real_into(&plant_out, &mut y), OK);
+        let b = port.tick(&c2, t, h, &y);
+        assert_eq!(p1.set_real(&plant_tau, &a), OK);
+        assert_eq!(p2.set_real(&plant_tau, &b), OK);
+        assert_eq!(p2.do_step(t, h), OK);
+        assert_eq!(p1.do_step(t, h), OK);
+        tau1.push(a);
+        tau2.push(b);
+        t += h;
+    }
+    assert_eq!(
+        tau1, alone[0],
+        "the interleaved instance differs from the lone one"
+    );
+    assert_ne!(tau2, alone[0], "the second instance has another circle");
+}
+
+#[test]
+fn an_fmu_state_replays_the_same_steps() {
+    let f = load(CONTROLLER);
+    let pf = load(PLANT);
+    let c = init_controller(&f, "c");
+    let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
+    let p = init_plant(&pf, "p", &q0);
+    let port = ControllerPort::new(&f);
+    let out = measurement_vrs(&pf);
+    let tau_in = pf.vrs("tau", NJ);
+    let h = 1e-3;
+    let mut y = vec![0.0; MEASUREMENT_LEN];
+    let mut t = 0.0;
+    let mut run = |t: &mut f64, n: usize| -> Vec<[f64; NJ]> {
+        let mut v = Vec::new();
+        for _ in 0..n {
+            assert_eq!(p.get_real_into(&out, &mut y), OK);
+            let tau = port.tick(&c, *t, h, &y);
+            assert_eq!(p.set_real(&tau_in, &tau), OK);
+            assert_eq!(p.do_step(*t, h), OK);
+            v.push(tau);
+            *t += h;
+        }
+        v
+    };
+    run(&mut t, 600);
+    let (mut sc, mut sp) = (std::ptr::null_mut(), std::ptr::null_mut());
+    assert_eq!(c.get_fmu_state(&mut sc), OK);
+    assert_eq!(p.get_fmu_state(&mut sp), OK);
+    let t_saved = t;
+    let first = run(&mut t, 300);
+    assert_eq!(c.set_fmu_state(sc), OK);
+    assert_eq!(p.set_fmu_state(sp), OK);
+    assert_eq!(c.last_successful_time(), (OK, t_saved));
+    let mut t2 = t_saved;
+    let again = run(&mut t2, 300);
+    assert_eq!(first, again);
+    // Reusing a state object overwrites it; freeing sets it to NULL.
+    assert_eq!(c.get_fmu_state(&mut sc), OK);
+    assert_eq!(c.free_fmu_state(&mut sc), OK);
+    assert!(sc.is_null());
+    assert_eq!(p.free_fmu_state(&mut sp), OK);
+}
+
+#[test]
+fn parameters_report_the_values_in_force() {
+    let f = load(CONTROLLER);
+    let c = f.instantiate("c", false);
+    assert_eq!(c.setup(0.0, None), OK);
+    assert_eq!(c.enter_init(), OK);
+    // The paper's k_gamma, K_q, D_q of the chosen controller unless set.
+    assert_eq!((c.integer("controller"), c.real("k_gamma")), (3, 12.0));
+    for (ctrl, k, kq, dq) in [
+        (1, 3000.0, 100.0, 20.0),
+        (2, 750.0, 0.0, 100.0),
+        (3, 12.0, 100.0, 20.0),
+    ] {
+        assert_eq!(c.set_integer(&[f.vr("controller")], &[ctrl]), OK);
+        assert_eq!(
+            (c.real("k_gamma"), c.real("K_q"), c.real("D_q")),
+            (k, kq, dq),
+            "controller {ctrl}"
+        );
+    }
+    assert_eq!(c.set("k_gamma", "40"), OK);
+    assert_eq!(c.set_integer(&[f.vr("controller")], &[1]), OK);
+    assert_eq!(c.real("k_gamma"), 40.0);
+    assert!(c.boolean("pvc") && c.boolean("measured_pose"));
+    assert_eq!(c.real("tcp_offset"), 0.1034);
+    assert_eq!(c.real("dt"), 1e-3);
+    assert_eq!(c.get_string(&[f.vr("config")]), (OK, vec![String::new()]));
+}
+
+#[test]
+fn measured_pose_false_uses_the_controllers_own_kinematics() {
+    // Without the TCP inputs (left at their start values) the controller computes the pose from q, dq
+    // with its model: the run still follows the path to s = 1.
+    let f = load(CONTROLLER);
+    let pf = load(PLANT);
+    let c = f.instantiate("c", false);
+    assert_eq!(c.setup(0.0, None), OK);
+    assert_eq!(c.set("measured_pose", "false"), OK);
+    assert_eq!(c.enter_init(), OK);
+    assert_eq!(c.exit_init(), OK);
+    let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
+    let p = init_plant(&pf, "p", &q0);
+    let (qv, dqv) = (f.vrs("q", NJ), f.vrs("dq", NJ));
+    let (pq, pdq, ptau) = (pf.vrs("q", NJ), pf.vrs("dq", NJ), pf.vrs("tau", NJ));
+    let tau_vr = f.vrs("tau", NJ);
+    let mut t = 0.0;
+    let h = 1e-3;
+    for _ in 0..4000 {
+        let (_, q) = p.get_real(&pq);
+        let (_, dq) = p.get_real(&pdq);
+        assert_eq!(c.set_real(&qv, &q), OK);
+        assert_eq!(c.set_real(&dqv, &dq), OK);
+        assert_eq!(c.do_step(t, h), OK, "{:?}", c.last_error());
+        let (_, tau) = c.get_real(&tau_vr);
+        assert_eq!(p.set_real(&ptau, &tau), OK);
+        assert_eq!(p.do_step(t, h), OK);
+        t += h;
+        if c.integer("phase") == 2 {
+            break;
+        }
+    }
+    assert_eq!(c.integer("phase"), 2, "s did not reach 1");
+    assert!(c.real("t_end") > 0.5);
+}
+
+#[test]
+fn the_plant_takes_any_step_size() {
+    // h = 2 ms with a 1 ms integrator step: two RK4 steps of 1 ms, the same as two 1 ms communication steps.
+    let pf = load(PLANT);
+    let q0 = [0.1, -0.4, 0.2, -2.0, 0.1, 1.8, 0.7];
+    let tau = [1.0, -2.0, 0.5, 3.0, -0.2, 0.1, 0.05];
+    let a = init_plant(&pf, "a", &q0);
+    let b = init_plant(&pf, "b", &q0);
+    let tv = pf.vrs("tau", NJ);
+    assert_eq!(a.set_real(&tv, &tau), OK);
+    assert_eq!(b.set_real(&tv, &tau), OK);
+    assert_eq!(a.do_step(0.0, 2e-3), OK);
+    assert_eq!(b.do_step(0.0, 1e-3), OK);
+    assert_eq!(b.do_step(1e-3, 1e-3), OK);
+    let (qa, qb) = (a.reals("q", NJ), b.reals("q", NJ));
+    let d = qa
+        .iter()
+        .zip(&qb)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-15, "{d:e}");
+    assert_eq!(a.reals("tau_applied", NJ), tau.to_vec());
+    // Saturation: a torque beyond the limit is clipped in tau_applied.
+    assert_eq!(
+        a.set_real(&tv, &[1000.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1000.0]),
+        OK
+    );
+    assert_eq!(a.do_step(2e-3, 1e-3), OK);
+    let ta = a.reals("tau_applied", NJ);
+    assert_eq!((ta[0], ta[6]), (87.0, -12.0));
+}
