@@ -14,7 +14,10 @@ cargo test --workspace --release
 
 if [ -d tests/python ] && ls tests/python/test_*.py >/dev/null 2>&1; then
   echo "== Python cross-checks =="
-  cargo build --release -p tspvc-plant-sim --bin tspvc
-  cargo build --release -p tspvc-bridge --bin tspvc-bridge
+  # `cargo test --workspace --release` above built target/release/tspvc and tspvc-bridge (the integration
+  # tests need them); building them again with `cargo build -p …` would recompile the dependencies with
+  # another feature set.
+  bin="${CARGO_TARGET_DIR:-target}/release"
+  test -x "$bin/tspvc" && test -x "$bin/tspvc-bridge"
   .venv/bin/python -m pytest -q tests/python
 fi

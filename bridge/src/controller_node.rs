@@ -6,12 +6,16 @@
 //! refuses (a real robot's gateway, or `plant --refuse-reset`), or that serves no reset queryable at all, gets
 //! the [`crate::approach`] move first: a quintic in joint space tracked with computed torque, then the path.
 //!
+//! `--fmu FILE` runs any FMI 2.0 Co-Simulation FMU as the path controller instead of the built-in one
+//! ([`crate::fmu_law`]): its variables are mapped to the state and the command by name.
+//!
 //! Faults: no new complete state within `--state-timeout-ms` (stale) or, in lockstep, a state that skips
 //! ahead of the command just sent (out of sequence) stops the commands, is reported on stderr and on
 //! status/controller, and ends the node with exit code 3. Older and malformed states are dropped and counted.
 
 use crate::approach::{Approach, ApproachConfig};
 use crate::cdr::CdrWriter;
+use crate::fmu_law::{FmuLaw, ParamValue};
 use crate::msgs::{
     parse_rotation_attachment, DiagnosticsMsg, Header, JointState, PoseStamped, Stage, Time,
     TwistStamped, TYPE_JOINT_STATE,
@@ -108,7 +112,17 @@ pub struct ControllerArgs {
     /// Record the path run as MCAP with the study's tick channels (plant-sim's recorder).
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+    /// Host this FMI 2.0 Co-Simulation FMU (.fmu file or unpacked folder) as the path controller instead of
+    /// the built-in one; its variables are mapped to the topics by name (q[1..7], dq, p_e, quat_e, v_e,
+    /// w_e in; tau[1..7] and the diagnostics out), the options above set its parameters of the same name.
+    #[arg(long, value_name = "FILE")]
+    pub fmu: Option<PathBuf>,
 }
+
+/// A bad command-line argument found after parsing (such as an `--fmu` that does not load): exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadArgument(pub String);
 
 /// Counters of the controller node.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -163,19 +177,20 @@ pub struct ControllerReport {
     pub aborted: Option<String>,
 }
 
-/// The control law the node runs on the path. The hook for `--fmu FILE` (the TS-PVC controller as an FMU,
-/// run by an FMI importer): implement this trait for it and build it in [`make_law`]; the node, the reset and
-/// approach logic, the metrics and the protocol stay as they are.
+/// The control law the node runs on the path: the built-in [`Controller`], or an FMU (`--fmu FILE`,
+/// [`FmuLaw`]); [`make_law`] builds it. The node, the reset and approach logic, the metrics and the protocol
+/// are the same for both.
 pub trait ControlLaw {
-    fn step(&mut self, m: &Measurement) -> Command;
+    /// One tick; an error (an FMU that failed, with its reason) stops the commands.
+    fn step(&mut self, m: &Measurement) -> Result<Command, String>;
     fn phase(&self) -> Phase;
     fn t_end(&self) -> Option<f64>;
     fn infeasible_ticks(&self) -> u64;
 }
 
 impl ControlLaw for Controller {
-    fn step(&mut self, m: &Measurement) -> Command {
-        Controller::step(self, m)
+    fn step(&mut self, m: &Measurement) -> Result<Command, String> {
+        Ok(Controller::step(self, m))
     }
     fn phase(&self) -> Phase {
         self.state().phase
@@ -188,11 +203,49 @@ impl ControlLaw for Controller {
     }
 }
 
-/// The path controller: TS-PVC in process (`--fmu` will choose an FMU here).
-pub fn make_law(plan: &Arc<Plan>, cfg: &ControllerConfig) -> anyhow::Result<Box<dyn ControlLaw>> {
+/// The path controller: the FMU loaded by [`load_fmu`] when there is one (it is taken from `fmu`), else
+/// TS-PVC in process.
+pub fn make_law(
+    plan: &Arc<Plan>,
+    cfg: &ControllerConfig,
+    fmu: &mut Option<FmuLaw>,
+) -> anyhow::Result<Box<dyn ControlLaw>> {
+    if let Some(f) = fmu.take() {
+        return Ok(Box::new(f));
+    }
     Ok(Box::new(
         Controller::new(plan.clone(), cfg.clone()).map_err(|e| anyhow!("{e}"))?,
     ))
+}
+
+/// The parameters the node's options give an FMU (set where it has them by name).
+pub fn fmu_params(a: &ControllerArgs, cfg: &ControllerConfig) -> Vec<(&'static str, ParamValue)> {
+    vec![
+        ("controller", ParamValue::Integer(a.controller as i64)),
+        ("pvc", ParamValue::Boolean(a.pvc)),
+        ("k_gamma", ParamValue::Real(cfg.k_gamma())),
+        ("model_length_scale", ParamValue::Real(a.model_length_scale)),
+        ("measured_pose", ParamValue::Boolean(cfg.measured_pose)),
+        ("dt", ParamValue::Real(cfg.dt)),
+    ]
+}
+
+/// Loads `--fmu FILE` (instantiated, parameters set, initialised); an error is a [`BadArgument`].
+pub fn load_fmu(a: &ControllerArgs, cfg: &ControllerConfig) -> anyhow::Result<Option<FmuLaw>> {
+    let Some(p) = &a.fmu else {
+        return Ok(None);
+    };
+    FmuLaw::load(p, &fmu_params(a, cfg), cfg.dt, cfg.measured_pose)
+        .map(Some)
+        .map_err(|e| {
+            let path = p.display().to_string();
+            let msg = if e.starts_with(&path) {
+                format!("--fmu {e}")
+            } else {
+                format!("--fmu {path}: {e}")
+            };
+            anyhow::Error::new(BadArgument(msg))
+        })
 }
 
 /// The plan and controller configuration of the options.
@@ -562,8 +615,9 @@ fn write_ticks(path: &PathBuf, lines: &[TickLine]) -> anyhow::Result<()> {
 pub fn run(a: &ControllerArgs) -> anyhow::Result<ControllerReport> {
     let stop = stop_flag();
     let (plan, cfg) = settings(a)?;
+    let fmu = load_fmu(a, &cfg)?;
     let session = session::open(&a.common, Role::Client)?;
-    let r = drive(a, &session, &plan, &cfg, &stop);
+    let r = drive(a, &session, &plan, &cfg, &stop, fmu);
     session::close(session);
     r
 }
@@ -594,6 +648,7 @@ fn drive(
     plan: &Arc<Plan>,
     cfg: &ControllerConfig,
     stop: &AtomicBool,
+    fmu: Option<FmuLaw>,
 ) -> anyhow::Result<ControllerReport> {
     let keys = Keys::new(&a.common.robot);
     let lockstep = !a.realtime;
@@ -665,7 +720,7 @@ fn drive(
         pvc: cfg.pvc,
         k_gamma: cfg.k_gamma(),
         tcp: a.tcp,
-        t_nom: plan.t_nom(),
+        t_nom: fmu.as_ref().and_then(|f| f.t_nom).unwrap_or(plan.t_nom()),
         start: String::new(),
         approach: None,
         path_started: false,
@@ -685,6 +740,7 @@ fn drive(
         &mut inp,
         &mut out,
         &mut report,
+        fmu,
     );
     let _ = sub_js.undeclare().wait();
     let _ = sub_pose.undeclare().wait();
@@ -712,13 +768,13 @@ enum Start {
 fn ask_reset(
     session: &zenoh::Session,
     keys: &Keys,
-    plan: &Plan,
+    q_start: &Vector7,
     names: &[String],
 ) -> anyhow::Result<Option<Result<JointState, String>>> {
     let req = JointState {
         header: Header::default(),
         name: names.to_vec(),
-        position: plan.q_start().as_slice().to_vec(),
+        position: q_start.as_slice().to_vec(),
         velocity: vec![0.0; NJ],
         effort: vec![],
     }
@@ -761,8 +817,18 @@ fn control(
     inp: &mut Inputs,
     out: &mut Outputs,
     report: &mut ControllerReport,
+    mut fmu: Option<FmuLaw>,
 ) -> anyhow::Result<()> {
     let model = &plan.model;
+    // The FMU's planned start and T_nom where it reports them (it plans on its own model), else the plan's.
+    let q_start = fmu
+        .as_ref()
+        .and_then(|f| f.q_start)
+        .unwrap_or_else(|| plan.q_start());
+    let t_nom = fmu.as_ref().and_then(|f| f.t_nom).unwrap_or(plan.t_nom());
+    if let Some(f) = &fmu {
+        eprintln!("{NODE}: hosting the FMU {} as the path controller", f.name);
+    }
     let mut data = Data::new();
     let t0 = Instant::now();
     let startup = Duration::from_secs_f64(a.startup_timeout);
@@ -778,8 +844,8 @@ fn control(
         cfg.controller,
         if cfg.pvc { " + PVC" } else { "" },
         cfg.k_gamma(),
-        plan.t_nom(),
-        plan.q_start()
+        t_nom,
+        q_start
             .as_slice()
             .iter()
             .map(|v| (v * 1e4).round() / 1e4)
@@ -800,7 +866,7 @@ fn control(
             eprintln!("{NODE}: {}", report.aborted.as_deref().unwrap_or(""));
             return Ok(());
         }
-        match ask_reset(session, keys, plan, &out.names)? {
+        match ask_reset(session, keys, &q_start, &out.names)? {
             Some(Ok(js)) => match vec7(&js.position, "reset reply position") {
                 Ok(q) => break Start::Reset(js.header.stamp.ns(), q),
                 Err(e) => eprintln!("{NODE}: bad reset reply: {e}"),
@@ -870,7 +936,7 @@ fn control(
             model,
             &mut data,
             &first.m.q,
-            &plan.q_start(),
+            &q_start,
             ApproachConfig::default(),
             cfg.dt,
         )
@@ -901,11 +967,11 @@ fn control(
     let mut pending: Option<TickRecord> = None;
     let mut next_sample = Some(first);
     if approach.is_none() {
-        law = Some(make_law(plan, cfg)?);
+        law = Some(make_law(plan, cfg, &mut fmu)?);
         acc = Some(MetricsAccumulator::new(
             model.limits,
             limits,
-            plan.t_nom(),
+            t_nom,
             cfg.dt,
             cfg.settle_max_time,
         ));
@@ -996,11 +1062,11 @@ fn control(
                     ap.ticks()
                 );
                 approach = None;
-                law = Some(make_law(plan, cfg)?);
+                law = Some(make_law(plan, cfg, &mut fmu)?);
                 acc = Some(MetricsAccumulator::new(
                     model.limits,
                     limits,
-                    plan.t_nom(),
+                    t_nom,
                     cfg.dt,
                     cfg.settle_max_time,
                 ));
@@ -1017,7 +1083,13 @@ fn control(
             out.status("path", "path controller started");
         }
         let t_step = Instant::now();
-        let cmd = law.step(&s.m);
+        let cmd = match law.step(&s.m) {
+            Ok(c) => c,
+            Err(why) => {
+                abort(report, out, why);
+                break;
+            }
+        };
         step_us.push(t_step.elapsed().as_secs_f64() * 1e6);
         if cmd.status != StepStatus::Ok {
             abort(report, out, format!("controller status {:?}", cmd.status));

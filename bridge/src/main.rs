@@ -72,7 +72,11 @@ fn main() -> ExitCode {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
             eprintln!("tspvc-bridge: error: {e:#}");
-            ExitCode::from(1)
+            if e.downcast_ref::<controller_node::BadArgument>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
         }
     }
 }

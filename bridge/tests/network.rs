@@ -608,3 +608,114 @@ fn plant_without_a_reset_service_gets_the_approach_move_then_the_path() {
     let ps = p.json();
     assert_eq!(counter(&ps, "resets") + counter(&ps, "resets_refused"), 0);
 }
+
+/// The controller FMU of `scripts/build-fmus.sh` (in the target folder of this build).
+fn controller_fmu() -> PathBuf {
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("the target folder")
+        .to_path_buf();
+    let f = target.join("fmu").join("tspvc_controller.fmu");
+    assert!(
+        f.is_file(),
+        "{} is missing: build the FMUs with scripts/build-fmus.sh before cargo test",
+        f.display()
+    );
+    f
+}
+
+#[test]
+fn fmu_controller_commands_the_torques_of_the_built_in_controller_on_every_tick() {
+    let fmu = controller_fmu();
+    let dir = scratch("fmu_lockstep");
+    let (port_b, port_f) = (17121, 17122);
+    for sub in ["builtin", "fmu"] {
+        fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    let mut pb = plant(
+        &dir.join("builtin"),
+        port_b,
+        &["--command-timeout-ms", "20000"],
+    );
+    let mut pf = plant(&dir.join("fmu"), port_f, &["--command-timeout-ms", "20000"]);
+    std::thread::sleep(Duration::from_millis(300));
+    let (tb, tf) = (dir.join("builtin/ticks.csv"), dir.join("fmu/ticks.csv"));
+    let mut cb = controller(
+        &dir.join("builtin"),
+        port_b,
+        &[
+            "--ticks-out",
+            tb.to_str().unwrap(),
+            "--state-timeout-ms",
+            "20000",
+        ],
+    );
+    let mut cf = controller(
+        &dir.join("fmu"),
+        port_f,
+        &[
+            "--ticks-out",
+            tf.to_str().unwrap(),
+            "--state-timeout-ms",
+            "20000",
+            "--fmu",
+            fmu.to_str().unwrap(),
+        ],
+    );
+    for c in [&mut cb, &mut cf] {
+        let status = c.wait(LONG);
+        assert!(status.success(), "controller failed:\n{}", c.stderr());
+    }
+    assert!(
+        cf.stderr().contains("hosting the FMU"),
+        "the FMU was not hosted:\n{}",
+        cf.stderr()
+    );
+    let (rb, rf) = (cb.json(), cf.json());
+    for r in [&rb, &rf] {
+        assert_eq!(r["start"], "reset", "{r}");
+        assert!(r["aborted"].is_null(), "{r}");
+        assert_eq!(r["metrics"]["completed"], true, "{r}");
+    }
+    assert!(
+        (rb["t_nom"].as_f64().unwrap() - rf["t_nom"].as_f64().unwrap()).abs() < 1e-9,
+        "T_nom: built-in {} vs FMU {}",
+        rb["t_nom"],
+        rf["t_nom"]
+    );
+    let (b, f) = (read_ticks(&tb), read_ticks(&tf));
+    assert_eq!(b.len(), f.len(), "number of path ticks");
+    let mut worst = 0.0f64;
+    for (k, (x, y)) in b.iter().zip(f.iter()).enumerate() {
+        for i in 0..7 {
+            let d = (x.tau_cmd[i] - y.tau_cmd[i]).abs();
+            worst = worst.max(d);
+            assert!(
+                d <= 1e-9,
+                "tau[{}] at tick {k}: built-in {} vs FMU {} (difference {d:e})",
+                i + 1,
+                x.tau_cmd[i],
+                y.tau_cmd[i]
+            );
+        }
+        assert_eq!(x.phase, y.phase, "phase at tick {k}");
+    }
+    eprintln!("{} ticks, largest torque difference {worst:e} N m", b.len());
+    assert!(pb.stop().success(), "plant:\n{}", pb.stderr());
+    assert!(pf.stop().success(), "plant:\n{}", pf.stderr());
+}
+
+#[test]
+fn controller_with_a_bad_fmu_path_is_a_one_line_error_with_exit_code_2() {
+    let dir = scratch("fmu_bad_path");
+    let missing = dir.join("no-such.fmu");
+    let mut c = controller(&dir, 17123, &["--fmu", missing.to_str().unwrap()]);
+    let status = c.wait(LONG);
+    assert_eq!(status.code(), Some(2), "stderr:\n{}", c.stderr());
+    let err = c.stderr();
+    assert_eq!(err.trim_end().lines().count(), 1, "stderr:\n{err}");
+    assert!(
+        err.contains("--fmu") && err.contains("no-such.fmu"),
+        "stderr:\n{err}"
+    );
+}

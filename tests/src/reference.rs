@@ -8,7 +8,7 @@
 //! plant.step(&cmd.tau)`, until 100 ticks after s = 1. The FMUs with their default parameters are the same
 //! scenario, so the co-simulation must give the same torques tick by tick.
 
-use crate::host::{Fmu, Instance, OK};
+use crate::host::{Fmu, HostFmu, Instance, OK};
 use std::sync::Arc;
 use tspvc::config::{ControllerConfig, Nullspace};
 use tspvc::controller::{Controller, Measurement};
@@ -100,11 +100,11 @@ pub const MEASUREMENT: [(&str, usize); 6] = [
 /// Width of [`MEASUREMENT`].
 pub const MEASUREMENT_LEN: usize = 27;
 
-/// The VRs of the measurement signals on an FMU, in [`MEASUREMENT`] order.
-pub fn measurement_vrs(fmu: &Fmu) -> Vec<u32> {
+/// The VRs of the measurement signals on an FMU, in [`MEASUREMENT`] order (panics on a missing one).
+pub fn measurement_vrs(fmu: &HostFmu) -> Vec<u32> {
     MEASUREMENT
         .iter()
-        .flat_map(|(n, k)| fmu.vrs(n, *k))
+        .flat_map(|(n, k)| fmu.vrs(n, *k).unwrap_or_else(|e| panic!("{e}")))
         .collect()
 }
 

@@ -1,4 +1,4 @@
-/* The FMI 2.0 logger of the FMU host harness (tests/src/host.rs). The logger is C-variadic: this
+/* The FMI 2.0 logger of the FMU host (bridge/src/fmu_host.rs). The logger is C-variadic: this
  * function formats the message with vsnprintf and hands the text to the Rust sink that the component
  * environment points to (its first member is the sink's function). */
 #include <stdarg.h>

@@ -1,5 +1,5 @@
-//! Builds the C logger of the FMU host harness (`src/fmi2_logger_shim.c`): the FMI logger is C-variadic,
-//! which Rust can declare and pass on but not define.
+//! Builds the C logger of the FMU host (`src/fmi2_logger_shim.c`): the FMI logger is C-variadic, which Rust
+//! can declare and pass on but not define.
 
 fn main() {
     println!("cargo:rerun-if-changed=src/fmi2_logger_shim.c");
