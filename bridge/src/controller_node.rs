@@ -34,7 +34,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tspvc::config::{ControllerConfig, Nullspace};
 use tspvc::controller::{
-    Command, Controller, Diagnostics, Measurement, Phase, StepStatus, TcpMeasurement,
+    Command, Controller, Diagnostics, Measurement, PathState, Phase, StepStatus, TcpMeasurement,
 };
 use tspvc::model::{Data, Model, Vector7, NJ};
 use tspvc::path::PathDescription;
@@ -622,26 +622,6 @@ pub fn run(a: &ControllerArgs) -> anyhow::Result<ControllerReport> {
     r
 }
 
-fn empty_diag() -> Diagnostics {
-    Diagnostics {
-        t: 0.0,
-        s: 0.0,
-        s_dot: 0.0,
-        s_ddot: 0.0,
-        gamma: 1.0,
-        s_ddot_min: f64::NEG_INFINITY,
-        s_ddot_max: f64::INFINITY,
-        feasible: true,
-        phase: Phase::Settling,
-        s_dot_r: 0.0,
-        s_ddot_r: 0.0,
-        p_d: Vector3::zeros(),
-        position_error: 0.0,
-        angle_error: 0.0,
-        torque_excess: 0.0,
-    }
-}
-
 fn drive(
     a: &ControllerArgs,
     session: &zenoh::Session,
@@ -1033,7 +1013,7 @@ fn control(
             let mut cmd = Command {
                 tau: tick.tau,
                 status: StepStatus::Ok,
-                diag: empty_diag(),
+                diag: Diagnostics::of_state(&PathState::start(), 0.0),
             };
             cmd.diag.p_d = start_pt.p;
             let mut d =

@@ -102,6 +102,29 @@ pub struct Diagnostics {
     pub torque_excess: f64,
 }
 
+impl Diagnostics {
+    /// The diagnostics of a path state before the tick computes anything: no bounds, no errors.
+    pub fn of_state(st: &PathState, dt: f64) -> Diagnostics {
+        Diagnostics {
+            t: st.path_ticks as f64 * dt,
+            s: st.s,
+            s_dot: st.s_dot,
+            s_ddot: 0.0,
+            gamma: st.gamma,
+            s_ddot_min: f64::NEG_INFINITY,
+            s_ddot_max: f64::INFINITY,
+            feasible: true,
+            phase: st.phase,
+            s_dot_r: 0.0,
+            s_ddot_r: 0.0,
+            p_d: Vector3::zeros(),
+            position_error: 0.0,
+            angle_error: 0.0,
+            torque_excess: 0.0,
+        }
+    }
+}
+
 /// One tick's output.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Command {
@@ -171,7 +194,8 @@ pub struct PathState {
 }
 
 impl PathState {
-    fn start() -> Self {
+    /// At rest at s = 0, settling, γ = 1.
+    pub fn start() -> Self {
         PathState {
             s: 0.0,
             s_dot: 0.0,
@@ -378,23 +402,7 @@ impl Controller {
     /// path state by Δt.
     pub fn step(&mut self, m: &Measurement) -> Command {
         let st = self.state;
-        let mut diag = Diagnostics {
-            t: st.path_ticks as f64 * self.cfg.dt,
-            s: st.s,
-            s_dot: st.s_dot,
-            s_ddot: 0.0,
-            gamma: st.gamma,
-            s_ddot_min: f64::NEG_INFINITY,
-            s_ddot_max: f64::INFINITY,
-            feasible: true,
-            phase: st.phase,
-            s_dot_r: 0.0,
-            s_ddot_r: 0.0,
-            p_d: Vector3::zeros(),
-            position_error: 0.0,
-            angle_error: 0.0,
-            torque_excess: 0.0,
-        };
+        let mut diag = Diagnostics::of_state(&st, self.cfg.dt);
         if let Some(field) = Self::invalid(m, self.cfg.measured_pose) {
             return Command {
                 tau: self.last_tau,
