@@ -14,22 +14,42 @@ fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
     Measurement::from_model(model, &mut Data::new(), q, dq)
 }
 
-/// A controller advanced to the middle of the path by feeding it the planned joint path.
-fn mid_path(plan: &Arc<Plan>, controller: Nullspace, truth: &Model) -> (Controller, Measurement) {
+/// A controller advanced in closed loop to s = 0.6 (past the zero-inertia point) against the true model,
+/// integrated here by semi-implicit Euler with the torque clipped (the plant crate's RK4 is not a
+/// dependency of this crate): the benchmarked tick sees a realistic state with feasible bounds.
+fn mid_path(
+    plan: &Arc<Plan>,
+    controller: Nullspace,
+    lookahead_ticks: Option<usize>,
+    truth: &Model,
+) -> (Controller, Measurement) {
+    let d = ControllerConfig::default();
     let cfg = ControllerConfig {
         controller,
-        settle_max_time: 0.0,
-        ..ControllerConfig::default()
+        lookahead_ticks: lookahead_ticks.unwrap_or(d.lookahead_ticks),
+        ..d
     };
     let mut c = Controller::new(plan.clone(), cfg).unwrap();
-    let mut m = measure(truth, &plan.q_start(), &Vector7::zeros());
-    while c.state().phase != Phase::Path || c.state().s < 0.5 {
-        let s = c.state().s;
-        let j = plan.joint_path.eval(s);
-        m = measure(truth, &j.q, &(j.dq * c.state().s_dot));
-        c.step(&m);
+    let mut data = Data::new();
+    let (mut q, mut dq) = (plan.q_start(), Vector7::zeros());
+    let lim = truth.limits;
+    let substeps = 10;
+    let h = c.config().dt / substeps as f64;
+    loop {
+        let m = measure(truth, &q, &dq);
+        if c.state().phase == Phase::Path && c.state().s >= 0.6 {
+            return (c, m);
+        }
+        let mut tau = c.step(&m).tau;
+        for i in 0..NJ {
+            tau[i] = tau[i].clamp(lim.tau_min[i], lim.tau_max[i]);
+        }
+        for _ in 0..substeps {
+            let ddq = forward_dynamics(truth, &mut data, &q, &dq, &tau).unwrap();
+            dq += ddq * h;
+            q += dq * h;
+        }
     }
-    (c, m)
 }
 
 fn bench(cr: &mut Criterion) {
@@ -44,12 +64,17 @@ fn bench(cr: &mut Criterion) {
     );
     let truth = Model::panda();
     let mut g = cr.benchmark_group("tick");
-    for (name, c) in [
-        ("c1_pvc", Nullspace::Equilibrium),
-        ("c2_pvc", Nullspace::Damping),
-        ("c3_pvc", Nullspace::JointPath),
+    // The default look-ahead, and C3 without it (the paper's PVC: bounds of the current tick only).
+    for (name, c, la) in [
+        ("c1_pvc", Nullspace::Equilibrium, None),
+        ("c2_pvc", Nullspace::Damping, None),
+        ("c3_pvc", Nullspace::JointPath, None),
+        ("c3_pvc_no_lookahead", Nullspace::JointPath, Some(0)),
+        ("c3_pvc_la1", Nullspace::JointPath, Some(1)),
+        ("c3_pvc_la5", Nullspace::JointPath, Some(5)),
+        ("c3_pvc_la10", Nullspace::JointPath, Some(10)),
     ] {
-        let (ctrl, m) = mid_path(&plan, c, &truth);
+        let (ctrl, m) = mid_path(&plan, c, la, &truth);
         g.bench_function(name, |b| {
             b.iter_batched_ref(
                 || ctrl.clone(),
@@ -60,7 +85,7 @@ fn bench(cr: &mut Criterion) {
     }
     // The model terms of the tick alone (FK, Jacobian, J̇q̇, CRBA, n), as Pinocchio's "tick_terms" minus the
     // factorisations.
-    let (_, m) = mid_path(&plan, Nullspace::JointPath, &truth);
+    let (_, m) = mid_path(&plan, Nullspace::JointPath, None, &truth);
     let mut d = Data::new();
     g.bench_function("model_terms", |b| {
         b.iter(|| {

@@ -144,9 +144,12 @@ pub struct ControllerConfig {
     pub settle_tol_angle: f64,
     pub settle_tol_speed: f64,
     pub settle_max_time: f64,
-    /// End rule: within `end_window` of s = 1, ṡ is kept at least `creep_speed` so the path ends.
+    /// End rule: within `end_window` of s = 1, ṡ is kept at least `end_speed_fraction` × γṡ_r(s) where the
+    /// torque bounds allow it, and at least `creep_speed` in any case, so the path ends: a state that lags
+    /// the reference would otherwise come to rest just short of s = 1, where ṡ_r → 0.
     pub end_window: f64,
     pub creep_speed: f64,
+    pub end_speed_fraction: f64,
     /// A joint enters the s̈ bounds only if moving s̈ over ±max|s̈_r| shifts its torque by more than this
     /// fraction of its torque range; otherwise s̈ cannot reasonably help it (near a zero-inertia point of the
     /// path) and its bound, hundreds of times the profile's largest |s̈|, would make the bounds cross
@@ -156,6 +159,10 @@ pub struct ControllerConfig {
     pub feedforward: Feedforward,
     /// Damping of the Λ⁻¹ = ĴB̂⁻¹Ĵᵀ factorisation near singularities (added to the diagonal).
     pub singular_damping: f64,
+    /// PVC look-ahead (ours, not in the paper): the number of ticks H over which the torque map is predicted
+    /// and s̈ capped so that the next state stays in the predicted controllable set ([`crate::lookahead`]).
+    /// 0: the paper's PVC, bounds of the current tick only.
+    pub lookahead_ticks: usize,
 }
 
 impl Default for ControllerConfig {
@@ -182,9 +189,11 @@ impl Default for ControllerConfig {
             settle_max_time: 2.0,
             end_window: 0.01,
             creep_speed: 1e-2,
+            end_speed_fraction: 0.5,
             bound_skip_ratio: 1e-2,
             feedforward: Feedforward::Secant,
             singular_damping: 0.0,
+            lookahead_ticks: 8,
         }
     }
 }
@@ -270,6 +279,13 @@ impl ControllerConfig {
             return Err(err(
                 "gamma_min",
                 format!("must be in (0, 1], got {}", self.gamma_min),
+            ));
+        }
+        if !(self.end_speed_fraction.is_finite() && (0.0..=1.0).contains(&self.end_speed_fraction))
+        {
+            return Err(err(
+                "end_speed_fraction",
+                format!("must be in [0, 1], got {}", self.end_speed_fraction),
             ));
         }
         if self.dt > 0.1 {

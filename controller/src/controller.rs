@@ -4,10 +4,11 @@
 //! (notes §3.3). The tick allocates nothing and cannot panic on any input.
 
 use crate::config::{ConfigError, ControllerConfig, Feedforward, InfeasiblePolicy, Nullspace};
+use crate::lookahead::{sddot_cap, LookaheadInput};
 use crate::model::{tick_terms, Data, Matrix6x7, Vector7, NJ};
 use crate::plan::Plan;
 use crate::topp::interval_with_skip;
-use nalgebra::{Matrix3, Matrix6, Rotation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Matrix6x2, Rotation3, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -100,6 +101,8 @@ pub struct Diagnostics {
     pub angle_error: f64,
     /// Largest amount by which a commanded torque leaves its limit (N m, 0 when inside).
     pub torque_excess: f64,
+    /// The look-ahead's cap on s̈ (+∞ when none; [`crate::lookahead`]).
+    pub s_ddot_cap: f64,
 }
 
 impl Diagnostics {
@@ -121,6 +124,7 @@ impl Diagnostics {
             position_error: 0.0,
             angle_error: 0.0,
             torque_excess: 0.0,
+            s_ddot_cap: f64::INFINITY,
         }
     }
 }
@@ -355,14 +359,17 @@ impl Controller {
         };
         // β1 = ĴᵀΛ(π1 − ĴΓ1) + B̂Γ1, β2 = ĴᵀΛ(π2 − J̇q̇ − ĴΓ2) + B̂Γ2 + n̂, Λ = (ĴB̂⁻¹Ĵᵀ)⁻¹ (notes §3.2).
         let jac: &Matrix6x7 = &k.jacobian;
+        // Λ⁻¹ = YᵀY with Y = L⁻¹Ĵᵀ, B̂ = LLᵀ: one triangular solve.
         let chol_b = b.cholesky()?;
-        let binv_jt = chol_b.solve(&jac.transpose());
-        let lambda_inv: Matrix6<f64> = jac * binv_jt + Matrix6::identity() * c.singular_damping;
+        let y = chol_b.l_dirty().solve_lower_triangular(&jac.transpose())?;
+        let lambda_inv: Matrix6<f64> = y.tr_mul(&y) + Matrix6::identity() * c.singular_damping;
         let chol_l = lambda_inv.cholesky()?;
-        let r1 = chol_l.solve(&(pi1 - jac * g1));
-        let r2 = chol_l.solve(&(pi2 - k.jdot_qdot - jac * g2));
-        let beta1 = jac.transpose() * r1 + b * g1;
-        let beta2 = jac.transpose() * r2 + b * g2 + n;
+        // Both right-hand sides in one solve.
+        let mut r = Matrix6x2::from_columns(&[pi1 - jac * g1, pi2 - k.jdot_qdot - jac * g2]);
+        chol_l.solve_mut(&mut r);
+        let jr = jac.transpose() * r;
+        let beta1 = jr.column(0) + b * g1;
+        let beta2 = jr.column(1) + b * g2 + n;
         Some((TorqueMap { beta1, beta2 }, p_ref, angle, dp))
     }
 
@@ -441,6 +448,8 @@ impl Controller {
         diag.s_ddot_r = sdd_r;
         let lim = &self.plan.model.limits;
         next.ticks += 1;
+        // The largest s̈ the torque bounds allow this tick (PVC only), for the end rule.
+        let mut upper = f64::INFINITY;
         let mut sdd = match st.phase {
             Phase::Settling | Phase::Done => 0.0,
             Phase::Path if !self.cfg.pvc => {
@@ -462,17 +471,47 @@ impl Controller {
                 diag.s_ddot_min = iv.lo;
                 diag.s_ddot_max = iv.hi;
                 if iv.lo <= iv.hi {
-                    u_r.max(iv.lo).min(iv.hi)
+                    let mut hi = iv.hi;
+                    if self.cfg.lookahead_ticks > 0 {
+                        let inp = LookaheadInput {
+                            table: &self.plan.torque_table,
+                            s,
+                            s_dot: sd,
+                            dt,
+                            beta1: map.beta1.as_ref(),
+                            beta2: map.beta2.as_ref(),
+                            tau_min: lim.tau_min.as_ref(),
+                            tau_max: lim.tau_max.as_ref(),
+                            lo: iv.lo,
+                            hi: iv.hi,
+                            u_scale: self.plan.sddot_scale,
+                            skip_ratio: self.cfg.bound_skip_ratio,
+                            horizon: self.cfg.lookahead_ticks,
+                        };
+                        if let Some(cap) = sddot_cap(&inp) {
+                            diag.s_ddot_cap = cap;
+                            hi = hi.min(cap).max(iv.lo);
+                        }
+                    }
+                    upper = iv.hi;
+                    u_r.max(iv.lo).min(hi)
                 } else {
                     diag.feasible = false;
                     next.infeasible_ticks += 1;
-                    self.infeasible_choice(&map, iv.lo, iv.hi)
+                    let v = self.infeasible_choice(&map, iv.lo, iv.hi);
+                    upper = v;
+                    v
                 }
             }
         };
         if st.phase == Phase::Path && s > 1.0 - self.cfg.end_window {
-            // End rule: keep ṡ at least at the creep speed, consistently in τ and in the integration.
-            sdd = sdd.max((self.cfg.creep_speed - sd) / dt);
+            // End rule: keep ṡ at least at a fraction of the (scaled) reference where the torque bounds allow
+            // it, and at least at the creep speed in any case, consistently in τ and in the integration.
+            let g = if self.cfg.pvc { st.gamma } else { 1.0 };
+            let floor_ref = (self.cfg.end_speed_fraction * g * sd_r - sd) / dt;
+            sdd = sdd
+                .max(floor_ref.min(upper))
+                .max((self.cfg.creep_speed - sd) / dt);
         }
         let tau = map.beta1 * sdd + map.beta2;
         diag.s_ddot = sdd;

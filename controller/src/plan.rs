@@ -2,6 +2,7 @@
 //! path, and its time-optimal torque-limited parameterization ṡ_r(s), s̈_r(s) by TOPP-RA.
 
 use crate::ik::{IkConfig, IkError, JointPath, PANDA_QR};
+use crate::lookahead::TorqueTable;
 use crate::model::{Model, Vector7, NJ};
 use crate::path::{PathDescription, PathError, PosePath};
 use crate::topp::{self, Profile, Scheme, ToppError, ToppProblem};
@@ -77,6 +78,8 @@ pub struct Plan {
     pub timings: PlanTimings,
     /// max |s̈_r| over the profile: the scale of the PVC bound threshold (notes §2.2).
     pub sddot_scale: f64,
+    /// The joint-torque coefficients per grid point, for the controller's look-ahead.
+    pub torque_table: TorqueTable,
 }
 
 impl Plan {
@@ -117,7 +120,11 @@ impl Plan {
             .iter()
             .fold(0.0f64, |m, u| m.max(u.abs()))
             .max(1e-9);
+        let torque_table = TorqueTable::from_problem(&problem).ok_or_else(|| {
+            PlanError::Config("the TOPP problem has fewer rows than joints".into())
+        })?;
         Ok(Plan {
+            torque_table,
             model,
             path_description: path,
             path: pose_path,

@@ -321,6 +321,17 @@ fn bad_configurations_are_clear_errors() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("dt") && e.contains("positive"), "{e}");
+    let e = ControllerConfig::from_toml_str("end_speed_fraction = 1.5")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("end_speed_fraction") && e.contains("[0, 1]"),
+        "{e}"
+    );
+    let e = ControllerConfig::from_toml_str("lookahead_ticks = -3")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("lookahead_ticks"), "{e}");
     let e = ControllerConfig::from_toml_str("kp = 1.0")
         .unwrap_err()
         .to_string();

@@ -69,27 +69,17 @@ fn controllers_2_and_3_with_pvc_track_within_the_limits() {
                 r.rmse_angle_rad
             );
             assert!(r.dp > 0.0 && r.dp <= 0.20, "{who}: dP {}", r.dp);
-            // Known deviation (see the README, "Study results"): in scenario 1, Controller 3 + PVC meets an MVC
-            // tangency near s = 0.87 where the bounds cross for one tick by 0.2 s⁻², for every k_gamma up to
-            // 3000; the excess is 0.1 N m. Everywhere else: no violation, no infeasible tick.
-            if s == 0 && c == 3 {
-                assert!(
-                    r.torque_violation_ticks <= 1 && r.infeasible_ticks <= 1,
-                    "{who}: {} violation ticks",
-                    r.torque_violation_ticks
-                );
-                assert!(
-                    r.max_torque_excess_nm < 0.5,
-                    "{who}: excess {}",
-                    r.max_torque_excess_nm
-                );
-            } else {
-                assert_eq!(
-                    r.torque_violation_ticks, 0,
-                    "{who}: commanded torque beyond a limit"
-                );
-                assert_eq!(r.infeasible_ticks, 0, "{who}: infeasible ticks");
-            }
+            assert_eq!(
+                r.torque_violation_ticks, 0,
+                "{who}: commanded torque beyond a limit"
+            );
+            assert_eq!(r.infeasible_ticks, 0, "{who}: infeasible ticks");
+            // A torque saturated exactly at its bound may exceed it by round-off only.
+            assert!(
+                r.max_torque_excess_nm <= 1e-9,
+                "{who}: torque excess {} N m",
+                r.max_torque_excess_nm
+            );
         }
         // The mass error increases dP.
     }

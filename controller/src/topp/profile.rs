@@ -71,6 +71,15 @@ impl Profile {
         if s.is_nan() || n == 0 || self.s.len() != n + 1 {
             return None;
         }
+        // A uniform grid (the planner's): the segment directly, verified.
+        let (s0, sn) = (self.s[0], self.s[n]);
+        if s > s0 && s < sn {
+            let g = (((s - s0) / (sn - s0)) * n as f64) as usize;
+            let g = g.min(n - 1);
+            if self.s[g] <= s && s < self.s[g + 1] {
+                return Some(g);
+            }
+        }
         let count = self.s.partition_point(|&v| v <= s);
         Some(count.saturating_sub(1).min(n - 1))
     }

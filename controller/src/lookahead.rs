@@ -1,0 +1,314 @@
+//! The look-ahead on the path-acceleration bounds (ours; the paper's PVC has none).
+//!
+//! PVC saturates s̈ to the bounds of the current tick only. Near a point where the maximum-velocity curve
+//! (MVC) of the *true* robot dips, a state that rides the upper bound can arrive above that curve, and then
+//! no s̈ keeps every torque inside its limit (an infeasible tick). The nominal profile brakes in time for the
+//! model's MVC, but the torque map of the closed loop (state errors, feedback, model error) differs from the
+//! model's along the nominal joint path, by tens of N m on a gravity-loaded joint.
+//!
+//! The look-ahead predicts the torque map over the next H ticks as the plan's torque coefficients
+//! `a(s) u + b(s) x + c(s)` (u = s̈, x = ṡ²) plus the discrepancy the current tick measures,
+//! `δ1 = β1 − a(s)` and `δ2 = β2 − b(s) x − c(s)`, held constant. Over the points s_k = s + kΔ, k = 1..H,
+//! Δ = ṡΔt (one tick of travel each), it runs TOPP-RA's backward pass of controllable sets (notes §4.3) from
+//! the predicted maximum-velocity curve at s_H, and caps s̈ so that the next state stays in the predicted
+//! controllable set: s̈ ≤ (√K_1 − ṡ)/Δt (exact for the zero-order hold). The bounds of the current tick
+//! keep precedence: the cap never goes below s̈_min.
+//!
+//! Cost control (the tick budget is 2 µs): joints whose s̈ bound now lies more than max|s̈_r| beyond the
+//! current bounds are left out; the braking rows (the next set against every joint's lower bound of u)
+//! enter at every point, the joint-against-joint pairs that make the MVC at every other point counted from
+//! s_H. An MVC feature narrower than about two ticks of path travel can therefore be under-predicted.
+//!
+//! Per point the projection is the exact Fourier–Motzkin elimination of u specialised to two-sided joint
+//! rows, with the bounds compared by cross-multiplication (one division per point). No allocation, no
+//! panic.
+
+use crate::model::NJ;
+use crate::topp::ToppProblem;
+
+/// Per grid point the torque coefficients of the seven joints (a, b, c), flat, for the online look-ahead.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TorqueTable {
+    pub grid: Vec<f64>,
+    /// `[a_1..a_7, b_1..b_7, c_1..c_7]` per grid point.
+    pub coeffs: Vec<[f64; 3 * NJ]>,
+    /// The spacing of a uniform grid (to 1e-9 relative), for an O(1) lookup.
+    pub uniform_step: Option<f64>,
+}
+
+impl TorqueTable {
+    /// The first seven rows of every stage of a problem made by [`ToppProblem::from_joint_path`] (the joint
+    /// torques). `None` when a stage has fewer than seven rows.
+    pub fn from_problem(p: &ToppProblem) -> Option<TorqueTable> {
+        let mut coeffs = Vec::with_capacity(p.stages.len());
+        for st in &p.stages {
+            if st.len() < NJ {
+                return None;
+            }
+            let mut c = [0.0; 3 * NJ];
+            for k in 0..NJ {
+                c[k] = st.a[k];
+                c[NJ + k] = st.b[k];
+                c[2 * NJ + k] = st.c[k];
+            }
+            coeffs.push(c);
+        }
+        let g = &p.grid;
+        let uniform_step = (g.len() >= 2)
+            .then(|| (g[g.len() - 1] - g[0]) / (g.len() - 1) as f64)
+            .filter(|&h| {
+                h > 0.0
+                    && g.iter()
+                        .enumerate()
+                        .all(|(i, &v)| (v - (g[0] + i as f64 * h)).abs() <= 1e-9 * h)
+            });
+        Some(TorqueTable {
+            grid: g.clone(),
+            coeffs,
+            uniform_step,
+        })
+    }
+
+    /// The interval i and weight w ∈ [0, 1] of s (clamped to the grid): the coefficients at s are
+    /// `coeffs[i] + w (coeffs[i + 1] − coeffs[i])`. The search starts at `hint` (updated), so a sweep costs
+    /// O(1) per call. Needs a grid of at least two points.
+    #[inline(always)]
+    pub fn locate(&self, s: f64, hint: &mut usize) -> (usize, f64) {
+        let g = &self.grid;
+        let n = g.len().min(self.coeffs.len());
+        if n < 2 || !(s > g[0]) {
+            return (0, 0.0);
+        }
+        if s >= g[n - 1] {
+            return (n - 2, 1.0);
+        }
+        if let Some(h) = self.uniform_step {
+            // A uniform grid: the interval directly (round-off may put w a hair outside [0, 1]).
+            let f = (s - g[0]) / h;
+            let i = (f as usize).min(n - 2);
+            *hint = i;
+            return (i, f - i as f64);
+        }
+        let mut i = (*hint).min(n - 2);
+        if !(g[i] <= s && s < g[i + 1]) {
+            let (lo, hi) = (i.saturating_sub(4), (i + 5).min(n - 1));
+            if g[lo] <= s && s < g[hi] {
+                while g[i] > s {
+                    i -= 1;
+                }
+                while g[i + 1] <= s {
+                    i += 1;
+                }
+            } else {
+                // Far from the hint: binary search (g[i] ≤ s < g[i + 1], i ≤ n − 2).
+                i = g[..n]
+                    .partition_point(|&v| v <= s)
+                    .saturating_sub(1)
+                    .min(n - 2);
+            }
+        }
+        *hint = i;
+        (i, (s - g[i]) / (g[i + 1] - g[i]))
+    }
+
+    /// The coefficients at s (linear interpolation, clamped to the grid); see [`TorqueTable::locate`].
+    pub fn at(&self, s: f64, hint: &mut usize) -> [f64; 3 * NJ] {
+        if self.grid.len().min(self.coeffs.len()) < 2 {
+            return self.coeffs.first().copied().unwrap_or([0.0; 3 * NJ]);
+        }
+        let (i, w) = self.locate(s, hint);
+        let (c0, c1) = (&self.coeffs[i], &self.coeffs[i + 1]);
+        let mut out = [0.0; 3 * NJ];
+        for k in 0..3 * NJ {
+            out[k] = c0[k] + w * (c1[k] - c0[k]);
+        }
+        out
+    }
+}
+
+/// The inputs of one look-ahead.
+pub struct LookaheadInput<'a> {
+    pub table: &'a TorqueTable,
+    /// Current s, ṡ and Δt.
+    pub s: f64,
+    pub s_dot: f64,
+    pub dt: f64,
+    /// The current torque map τ = β1 s̈ + β2.
+    pub beta1: &'a [f64; NJ],
+    pub beta2: &'a [f64; NJ],
+    pub tau_min: &'a [f64; NJ],
+    pub tau_max: &'a [f64; NJ],
+    /// The bounds of the current tick, s̈_min ≤ s̈_max.
+    pub lo: f64,
+    pub hi: f64,
+    /// The scale of s̈ (max |s̈_r| of the profile). A joint whose |β1| · u_scale is at most `skip_ratio` of its
+    /// torque range is left out, as in the online bounds (`ControllerConfig::bound_skip_ratio`); so is a joint
+    /// whose bound on s̈ now lies more than u_scale beyond the current bounds (it cannot come to bind
+    /// within a few ticks).
+    pub u_scale: f64,
+    pub skip_ratio: f64,
+    /// Number of ticks H looked ahead.
+    pub horizon: usize,
+}
+
+/// A row `α u + β x ≤ h` of a predicted stage.
+#[derive(Clone, Copy, Default)]
+struct Row {
+    alpha: f64,
+    beta: f64,
+    h: f64,
+}
+
+/// The largest x of `{(u, x) : rows, x ≥ 0}` by Fourier–Motzkin elimination of u: `pos[j]` and `neg[j]` are
+/// the rows of joint j with α > 0 and α < 0, `pos[used]` (if `next`) the next-set row. Each pair of a P and
+/// an N row bounds x by `(β_n α_p − β_p α_n) x ≤ h_n α_p − h_p α_n`; the two rows of one joint bound nothing.
+/// The bounds d/g are compared by cross-multiplication, so the only division is the final one. Without
+/// `mvc` only the next set's pairs are taken (braking). `None` when the set is empty, `Some(∞)` when x is
+/// unbounded.
+#[inline]
+fn x_max(pos: &[Row], neg: &[Row], used: usize, next: bool, mvc: bool) -> Option<f64> {
+    // Upper bound dh/gh (gh > 0; gh = 0: none yet) and lower bound dl/gl (gl > 0), from x ≥ 0.
+    let (mut dh, mut gh) = (1.0, 0.0);
+    let (mut dl, mut gl) = (0.0, 1.0);
+    let np = used + usize::from(next);
+    // Without `mvc` only the next-set row's pairs.
+    let first = if mvc { 0 } else { used };
+    for (ip, p) in pos.iter().enumerate().take(np).skip(first) {
+        for (jn, n) in neg.iter().enumerate().take(used) {
+            if ip == jn {
+                continue;
+            }
+            let (t1, t2) = (n.beta * p.alpha, p.beta * n.alpha);
+            let g = t1 - t2;
+            let d = n.h * p.alpha - p.h * n.alpha;
+            let tol = 1e-12 * (t1.abs() + t2.abs());
+            if g > tol {
+                if gh == 0.0 || d * gh < dh * g {
+                    dh = d;
+                    gh = g;
+                }
+            } else if g < -tol {
+                // x ≥ d/g = (−d)/(−g).
+                if -d * gl > dl * -g {
+                    dl = -d;
+                    gl = -g;
+                }
+            } else if d < 0.0 {
+                return None;
+            }
+        }
+    }
+    if gh == 0.0 {
+        return Some(f64::INFINITY);
+    }
+    // Empty when lo > hi: dl/gl > dh/gh.
+    if dl * gh > dh * gl {
+        return None;
+    }
+    Some(dh / gh)
+}
+
+/// The cap on s̈ from the look-ahead, or `None` when there is nothing to cap (no speed, no horizon, or
+/// nothing predicted).
+pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
+    let (s, sd, dt) = (inp.s, inp.s_dot, inp.dt);
+    if inp.horizon == 0 || !(sd > 0.0) || !(dt > 0.0) || !s.is_finite() {
+        return None;
+    }
+    let t = inp.table;
+    let g_end = *t.grid.last()?;
+    let delta = sd * dt;
+    let x0 = sd * sd;
+    let mut hint = 0usize;
+    let here = t.at(s, &mut hint);
+    // The joints taken into account, and the measured discrepancy of their torque map.
+    let mut joints = [0usize; NJ];
+    let mut d1 = [0.0; NJ];
+    let mut d2 = [0.0; NJ];
+    let mut used = 0;
+    for k in 0..NJ {
+        let (b1, b2) = (inp.beta1[k], inp.beta2[k]);
+        let range = inp.tau_max[k] - inp.tau_min[k];
+        if !(b1.is_finite()
+            && b2.is_finite()
+            && range.is_finite()
+            && b1.abs() * inp.u_scale > inp.skip_ratio * range)
+        {
+            continue;
+        }
+        let (l, h) = if b1 > 0.0 {
+            ((inp.tau_min[k] - b2) / b1, (inp.tau_max[k] - b2) / b1)
+        } else {
+            ((inp.tau_max[k] - b2) / b1, (inp.tau_min[k] - b2) / b1)
+        };
+        if !(l >= inp.lo - inp.u_scale || h <= inp.hi + inp.u_scale) {
+            continue;
+        }
+        joints[used] = k;
+        d1[used] = b1 - here[k];
+        d2[used] = b2 - (here[NJ + k] * x0 + here[2 * NJ + k]);
+        used += 1;
+    }
+    if used == 0 {
+        return None;
+    }
+
+    // Backward pass over the points s + Δ, …, s + HΔ, from the farthest one inside the path.
+    let mut k_next = f64::INFINITY;
+    let mut pos = [Row::default(); NJ + 1];
+    let mut neg = [Row::default(); NJ];
+    let mut any = false;
+    let stages = inp.horizon;
+    for m in (0..stages).rev() {
+        let ticks_ahead = m + 1;
+        let sk = s + ticks_ahead as f64 * delta;
+        if sk > g_end {
+            continue;
+        }
+        // The spacing to the next point: one tick of travel.
+        let spacing = delta;
+        let (i, w) = t.locate(sk, &mut hint);
+        let (c0, c1) = (&t.coeffs[i], &t.coeffs[(i + 1).min(t.coeffs.len() - 1)]);
+        for j in 0..used {
+            let k = joints[j];
+            let lerp = |m: usize| c0[m] + w * (c1[m] - c0[m]);
+            let alpha = lerp(k) + d1[j];
+            let beta = lerp(NJ + k);
+            let off = lerp(2 * NJ + k) + d2[j];
+            // τ_min ≤ α u + β x + off ≤ τ_max as two rows.
+            let up = Row {
+                alpha,
+                beta,
+                h: inp.tau_max[k] - off,
+            };
+            let down = Row {
+                alpha: -alpha,
+                beta: -beta,
+                h: off - inp.tau_min[k],
+            };
+            (pos[j], neg[j]) = if alpha > 0.0 { (up, down) } else { (down, up) };
+        }
+        let next = k_next.is_finite();
+        if next {
+            // The next set: x + 2·spacing·u ≤ K.
+            pos[used] = Row {
+                alpha: 2.0 * spacing,
+                beta: 1.0,
+                h: k_next,
+            };
+        }
+        // The joint-against-joint pairs at every other point, counted from the farthest.
+        let mvc = (stages - 1 - m) & 1 == 0;
+        k_next = match x_max(&pos, &neg, used, next, mvc) {
+            Some(x) => {
+                any = true;
+                x
+            }
+            None => f64::INFINITY,
+        };
+    }
+    if !any || !k_next.is_finite() {
+        return None;
+    }
+    Some((k_next.max(0.0).sqrt() - sd) / dt)
+}
