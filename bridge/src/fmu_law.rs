@@ -10,7 +10,8 @@
 //!   `quat_e[1..4]` (w, x, y, z; w ≥ 0), `v_e[1..3]`, `w_e[1..3]`; then `fmi2DoStep(t, dt)`;
 //! - outputs: `tau[1..7]` (required) and the diagnostics it has: `s`, `s_dot`, `s_ddot`, `gamma`,
 //!   `s_ddot_min`, `s_ddot_max` (±1e300 or beyond = unbounded), `feasible`, `phase` (0 settling, 1 path,
-//!   2 done), `p_d[1..3]`, `quat_d[1..4]`, `torque_excess`, `t_end` (0 = not yet), `s_dot_r`, `s_ddot_r`.
+//!   2 done), `p_d[1..3]`, `quat_d[1..4]`, `torque_excess`, `t_end` (0 = not yet), `s_dot_r`, `s_ddot_r`,
+//!   `s_ddot_cap` (the look-ahead's cap, ±1e300 = none).
 //!
 //! A status fmi2Discard, fmi2Error or fmi2Fatal of any call is an error carrying the FMU's logged reason; the
 //! node then stops commanding. Nothing here panics.
@@ -31,7 +32,7 @@ pub enum ParamValue {
 }
 
 /// The diagnostics read (with τ, in one `fmi2GetReal`) when the FMU has them as Reals.
-const DIAG_REALS: [&str; 10] = [
+const DIAG_REALS: [&str; 11] = [
     "s",
     "s_dot",
     "s_ddot",
@@ -42,12 +43,13 @@ const DIAG_REALS: [&str; 10] = [
     "t_end",
     "s_dot_r",
     "s_ddot_r",
+    "s_ddot_cap",
 ];
 
 /// Where each output sits in the buffer of one `fmi2GetReal` call (None: the FMU lacks it).
 #[derive(Default)]
 struct Slots {
-    diag: [Option<usize>; 10],
+    diag: [Option<usize>; 11],
     p_d: Option<usize>,
     quat_d: Option<usize>,
 }
@@ -471,6 +473,7 @@ impl FmuLaw {
                 position_error,
                 angle_error,
                 torque_excess: d(6, 0.0),
+                s_ddot_cap: bound(d(10, f64::INFINITY)),
             },
         })
     }

@@ -378,6 +378,8 @@ pub struct DiagnosticsMsg {
     /// Bounds of s̈ from the torque limits; null when unbounded (no PVC, or outside the path phase).
     pub s_ddot_min: Option<f64>,
     pub s_ddot_max: Option<f64>,
+    /// The look-ahead's cap on s̈; null when none.
+    pub s_ddot_cap: Option<f64>,
     pub feasible: bool,
     pub s_dot_r: f64,
     pub s_ddot_r: f64,
@@ -417,6 +419,7 @@ impl DiagnosticsMsg {
             gamma: d.gamma,
             s_ddot_min: finite(d.s_ddot_min),
             s_ddot_max: finite(d.s_ddot_max),
+            s_ddot_cap: finite(d.s_ddot_cap),
             feasible: d.feasible,
             s_dot_r: d.s_dot_r,
             s_ddot_r: d.s_ddot_r,

@@ -10,7 +10,8 @@
 //! - Parameters take, in this order of precedence: a value set through `fmi2Set*`, the `config` file, the
 //!   paper's default. `k_gamma`, `K_q` and `D_q` default to the paper's values of the chosen controller
 //!   (C1: 3000, 100, 20; C2: 750, 0, 100; C3: 12, 100, 20); a get returns the value in force.
-//! - `s_ddot_min` and `s_ddot_max` are ±1e300 where the bound is ±∞ (no PVC, settling, done).
+//! - `s_ddot_min`, `s_ddot_max` and `s_ddot_cap` are ±1e300 where the bound is ±∞ (no PVC, settling, done,
+//!   no look-ahead).
 
 use crate::model::{Ctx, FmuModel, ModelInfo, StepOk};
 use crate::variables::*;
@@ -44,6 +45,7 @@ pub enum Key {
     ModelMassScale,
     TcpOffset,
     MeasuredPose,
+    LookaheadTicks,
     CircleCenter(usize),
     CircleRadius,
     Config,
@@ -60,6 +62,7 @@ pub enum Key {
     Gamma,
     SDdotMin,
     SDdotMax,
+    SDdotCap,
     Feasible,
     Phase,
     Pd(usize),
@@ -157,6 +160,7 @@ struct Explicit {
     mass_scale: Option<f64>,
     tcp_offset: Option<f64>,
     measured_pose: Option<bool>,
+    lookahead_ticks: Option<usize>,
     circle_center: [Option<f64>; 3],
     circle_radius: Option<f64>,
 }
@@ -183,6 +187,7 @@ struct Outputs {
     gamma: f64,
     s_ddot_min: f64,
     s_ddot_max: f64,
+    s_ddot_cap: f64,
     feasible: bool,
     phase: Phase,
     p_d: [f64; 3],
@@ -202,6 +207,7 @@ impl Outputs {
             gamma: 1.0,
             s_ddot_min: f64::NEG_INFINITY,
             s_ddot_max: f64::INFINITY,
+            s_ddot_cap: f64::INFINITY,
             feasible: true,
             phase: Phase::Settling,
             p_d: [p.x, p.y, p.z],
@@ -220,6 +226,7 @@ impl Outputs {
             gamma: d.gamma,
             s_ddot_min: d.s_ddot_min,
             s_ddot_max: d.s_ddot_max,
+            s_ddot_cap: d.s_ddot_cap,
             feasible: d.feasible,
             phase: d.phase,
             p_d: [d.p_d.x, d.p_d.y, d.p_d.z],
@@ -290,6 +297,7 @@ impl ControllerFmu {
         over!(d_o, e.d_o);
         over!(dt, e.dt);
         over!(measured_pose, e.measured_pose);
+        over!(lookahead_ticks, e.lookahead_ticks);
         if e.k_gamma.is_some() {
             ctrl.k_gamma = e.k_gamma;
         }
@@ -564,6 +572,14 @@ impl FmuModel for ControllerFmu {
             "Use the measured TCP pose and twist inputs; false: compute them from q, dq with the \
              controller's model",
         )
+        .integer(
+            "lookahead_ticks",
+            Key::LookaheadTicks,
+            PARAMETER,
+            Some(d.lookahead_ticks as i32),
+            "PVC look-ahead (not in the paper): ticks over which the torque map is predicted and the path \
+             acceleration capped to stay in the predicted controllable set; 0: the paper's PVC",
+        )
         .reals(
             "circle_center",
             3,
@@ -694,6 +710,13 @@ impl FmuModel for ControllerFmu {
             None,
             "Upper path-acceleration bound of the torque limits (1e300: none)",
         )
+        .real(
+            "s_ddot_cap",
+            Key::SDdotCap,
+            OUTPUT_DISCRETE.unit("1/s2"),
+            None,
+            "Cap on the path acceleration from the look-ahead (1e300: none)",
+        )
         .boolean(
             "feasible",
             Key::Feasible,
@@ -806,6 +829,7 @@ impl FmuModel for ControllerFmu {
             Gamma => o.gamma,
             SDdotMin => finite_or_1e300(o.s_ddot_min),
             SDdotMax => finite_or_1e300(o.s_ddot_max),
+            SDdotCap => finite_or_1e300(o.s_ddot_cap),
             Pd(i) => o.p_d[i],
             QuatD(i) => quat::wxyz(&run.plan.path.eval(o.s).r)[i],
             TorqueExcess => o.torque_excess,
@@ -847,6 +871,7 @@ impl FmuModel for ControllerFmu {
     fn get_integer(&mut self, key: Key, ctx: &Ctx) -> Result<i32, String> {
         match key {
             Key::Controller => Ok(self.settings()?.ctrl.controller.number() as i32),
+            Key::LookaheadTicks => Ok(self.settings()?.ctrl.lookahead_ticks as i32),
             Key::Phase => Ok(self.ensure_run(ctx)?.out.phase as i32),
             other => Err(format!("{other:?} is not an Integer variable")),
         }
@@ -859,6 +884,15 @@ impl FmuModel for ControllerFmu {
                     .map_err(|_| format!("unknown controller {v}: use 1, 2 or 3"))
                     .and_then(Nullspace::try_from)?;
                 self.set.controller = Some(n);
+                self.invalidate();
+                Ok(())
+            }
+            Key::LookaheadTicks => {
+                let n = usize::try_from(v)
+                    .ok()
+                    .filter(|&n| n <= 1000)
+                    .ok_or_else(|| format!("lookahead_ticks must be in [0, 1000], got {v}"))?;
+                self.set.lookahead_ticks = Some(n);
                 self.invalidate();
                 Ok(())
             }

@@ -715,6 +715,28 @@ impl Figure for SignalsFigure<'_> {
             )?;
             p.series(zip(&smin).into_iter(), LIMIT_LINE, 1, false, None)?;
         }
+        // The look-ahead's cap where it is below the upper bound (where it binds or may bind).
+        let cap: Vec<f64> = self
+            .records
+            .iter()
+            .map(|r| {
+                let d = &r.command.diag;
+                if d.s_ddot_cap < d.s_ddot_max {
+                    d.s_ddot_cap.max(d.s_ddot_min)
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        if cap.iter().any(|v| v.is_finite()) {
+            p.series(
+                zip(&cap).into_iter(),
+                RGBColor(40, 90, 200),
+                2,
+                true,
+                Some("look-ahead cap"),
+            )?;
+        }
         p.series(zip(&sdd).into_iter(), BLACK, 2, false, Some("d²s/dt²"))?;
         p.finish()?;
 
@@ -743,7 +765,7 @@ impl Figure for SignalsFigure<'_> {
 
 /// Figures 2/3: four stacked panels over path time `command.diag.t` (records in phase Path and Done only):
 /// s̈ with the bounds s̈_min, s̈_max (non-finite values skipped) and the inadmissible region outside them
-/// shaded light red; ṡ and the nominal ṡ_r (dashed); commanded τ1–τ4 and τ5–τ7, each with the region
+/// shaded light red, and the look-ahead's cap (dashed blue) where it is below s̈_max; ṡ and the nominal ṡ_r (dashed); commanded τ1–τ4 and τ5–τ7, each with the region
 /// beyond the limits `tau_min`, `tau_max` shaded. Writes `<base>.svg` and `<base>.png` and returns their
 /// paths.
 pub fn signals_figure(

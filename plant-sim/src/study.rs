@@ -65,6 +65,8 @@ pub struct StudyOptions {
     pub record: bool,
     /// Print progress on stderr.
     pub progress: bool,
+    /// The PVC look-ahead of every PVC run and of the tuning (ours; 0: the paper's PVC).
+    pub lookahead_ticks: usize,
 }
 
 impl Default for StudyOptions {
@@ -75,6 +77,7 @@ impl Default for StudyOptions {
             plan: PlanConfig::default(),
             record: true,
             progress: true,
+            lookahead_ticks: ControllerConfig::default().lookahead_ticks,
         }
     }
 }
@@ -157,6 +160,8 @@ pub struct StudyJson {
     pub scenarios: Vec<ScenarioJson>,
     pub findings: Vec<Finding>,
     pub k_gamma_choice: KGammaChoice,
+    /// The PVC look-ahead in ticks (ours; 0 = the paper's PVC).
+    pub lookahead_ticks: usize,
     pub threads: usize,
     pub timings: StudyTimings,
 }
@@ -205,6 +210,10 @@ fn say(opts: &StudyOptions, msg: &str) {
 /// Plans the paper's circle on the +5 % model and runs the whole study.
 pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
     let t_start = Instant::now();
+    let study_controller = |c: Nullspace, pvc: bool, k: Option<f64>| ControllerConfig {
+        lookahead_ticks: opts.lookahead_ticks,
+        ..study_controller(c, pvc, k)
+    };
     let nominal = Model::panda();
     let model = nominal
         .perturbed(SCENARIOS[0].model_length_scale, 1.0)
@@ -355,6 +364,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             scenarios,
             findings,
             k_gamma_choice: opts.k_gamma,
+            lookahead_ticks: opts.lookahead_ticks,
             threads: opts.threads,
             timings: StudyTimings {
                 planning: t_plan,

@@ -99,6 +99,11 @@ fn records() -> Vec<TickRecord> {
                     position_error: 0.0,
                     angle_error: 0.0,
                     torque_excess: 0.0,
+                    s_ddot_cap: if t > 0.5 && t < 0.7 {
+                        smax - 1.0
+                    } else {
+                        f64::INFINITY
+                    },
                 },
             },
             p_e: Vector3::zeros(),

@@ -58,6 +58,11 @@ fn tick(i: usize) -> TickRecord {
         position_error: 1e-4 * x,
         angle_error: 2e-4 * x,
         torque_excess: 0.0,
+        // No cap on every third tick.
+        s_ddot_cap: match i % 3 {
+            0 => f64::INFINITY,
+            _ => 3.5 - 1e-3 * x,
+        },
     };
     TickRecord {
         time: x * DT,
@@ -183,6 +188,7 @@ fn every_channel_has_its_topic_schema_and_encodings() {
         "gamma",
         "s_ddot_min",
         "s_ddot_max",
+        "s_ddot_cap",
         "feasible",
         "phase",
         "s_dot_r",
@@ -283,6 +289,8 @@ fn json_payloads_have_the_recorded_values() {
     assert_eq!(d["phase"], "settling");
     assert_close(&d["s_ddot_max"], r.command.diag.s_ddot_max);
     assert_close(&d["s_ddot_min"], r.command.diag.s_ddot_min);
+    assert_close(&d["s_ddot_cap"], r.command.diag.s_ddot_cap);
+    assert!(diags[18].1["s_ddot_cap"].is_null(), "tick 18 has no cap");
     assert_close(&d["p_d"]["x"], r.command.diag.p_d.x);
     assert_eq!(d["feasible"], true);
     let d = &diags[40].1; // a tick with s̈_min = -∞

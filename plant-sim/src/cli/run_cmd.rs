@@ -47,6 +47,9 @@ pub struct RunArgs {
     /// What PVC does when the bounds cross: lower, upper or least.
     #[arg(long)]
     pub policy: Option<String>,
+    /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC).
+    #[arg(long)]
+    pub lookahead: Option<usize>,
     /// Plant masses and inertias x this (overrides --scenario).
     #[arg(long, allow_hyphen_values = true)]
     pub plant_mass_scale: Option<f64>,
@@ -118,6 +121,9 @@ pub fn settings(a: &RunArgs) -> anyhow::Result<(ControllerConfig, PlantConfig, R
     }
     if let Some(v) = a.d_q {
         c.d_q = Some(v);
+    }
+    if let Some(v) = a.lookahead {
+        c.lookahead_ticks = v;
     }
     if let Some(p) = &a.policy {
         c.infeasible_policy = match p.as_str() {

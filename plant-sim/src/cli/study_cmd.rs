@@ -16,6 +16,9 @@ pub struct StudyArgs {
     /// k_gamma of the PVC runs: "tuned" (the paper's procedure on this simulator) or "paper" (Tables I-II).
     #[arg(long, default_value = "tuned", value_parser = parse_choice)]
     pub k_gamma: KGammaChoice,
+    /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC, bounds of the current tick only).
+    #[arg(long)]
+    pub lookahead: Option<usize>,
     /// Skip the MCAP files and plots (study.json and report.md are still written).
     #[arg(long)]
     pub no_files: bool,
@@ -43,6 +46,10 @@ pub fn run(a: &StudyArgs) -> anyhow::Result<()> {
         record: !a.no_files,
         progress: !a.quiet,
         ..StudyOptions::default()
+    };
+    let opts = StudyOptions {
+        lookahead_ticks: a.lookahead.unwrap_or(opts.lookahead_ticks),
+        ..opts
     };
     let mut result = run_study(&opts)?;
     if !a.no_files {

@@ -21,6 +21,9 @@ pub struct TuneArgs {
     /// Worker threads (default: the available cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC).
+    #[arg(long)]
+    pub lookahead: Option<usize>,
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
@@ -49,10 +52,14 @@ pub fn run(a: &TuneArgs) -> anyhow::Result<()> {
         ..PlantConfig::default()
     };
     let t0 = std::time::Instant::now();
+    let mut cfg = study_controller(c, true, None);
+    if let Some(v) = a.lookahead {
+        cfg.lookahead_ticks = v;
+    }
     let r = tune(
         &plan,
         &nominal,
-        &study_controller(c, true, None),
+        &cfg,
         &plant,
         threads,
     )?;
