@@ -70,9 +70,6 @@ fn bench(cr: &mut Criterion) {
         ("c2_pvc", Nullspace::Damping, None),
         ("c3_pvc", Nullspace::JointPath, None),
         ("c3_pvc_no_lookahead", Nullspace::JointPath, Some(0)),
-        ("c3_pvc_la1", Nullspace::JointPath, Some(1)),
-        ("c3_pvc_la5", Nullspace::JointPath, Some(5)),
-        ("c3_pvc_la10", Nullspace::JointPath, Some(10)),
     ] {
         let (ctrl, m) = mid_path(&plan, c, la, &truth);
         g.bench_function(name, |b| {
