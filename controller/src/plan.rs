@@ -26,6 +26,10 @@ pub struct PlanConfig {
     /// Path speed at s = 0 and s = 1 (rest to rest by default).
     pub sdot_start: f64,
     pub sdot_end: f64,
+    /// Fraction of every torque limit held back from the nominal profile (the TOPP plans on limits × (1 −
+    /// margin); the controller's bounds keep the full limits), so that feedback and discretization have room.
+    /// 0, the paper's setting, by default.
+    pub torque_margin: f64,
 }
 
 impl Default for PlanConfig {
@@ -39,6 +43,7 @@ impl Default for PlanConfig {
             acceleration_limits: None,
             sdot_start: 0.0,
             sdot_end: 0.0,
+            torque_margin: 0.0,
         }
     }
 }
@@ -91,6 +96,12 @@ impl Plan {
                 cfg.grid_intervals
             )));
         }
+        if !(cfg.torque_margin.is_finite() && (0.0..0.9).contains(&cfg.torque_margin)) {
+            return Err(PlanError::Config(format!(
+                "torque_margin must be in [0, 0.9), got {}",
+                cfg.torque_margin
+            )));
+        }
         let pose_path = path.build("path")?;
         let t0 = Instant::now();
         let joint_path = JointPath::from_path(
@@ -105,8 +116,13 @@ impl Plan {
         let q: Vec<Vector7> = pts.iter().map(|p| p.q).collect();
         let dq: Vec<Vector7> = pts.iter().map(|p| p.dq).collect();
         let ddq: Vec<Vector7> = pts.iter().map(|p| p.ddq).collect();
+        // The TOPP sees the limits less the margin; the plan keeps the model with its full limits.
+        let mut reduced = model.clone();
+        let keep = 1.0 - cfg.torque_margin;
+        reduced.limits.tau_min *= keep;
+        reduced.limits.tau_max *= keep;
         let mut problem =
-            ToppProblem::from_joint_path(&model, grid, &q, &dq, &ddq, cfg.velocity_limits)?
+            ToppProblem::from_joint_path(&reduced, grid, &q, &dq, &ddq, cfg.velocity_limits)?
                 .with_scheme(cfg.scheme)
                 .with_speeds(cfg.sdot_start, cfg.sdot_end);
         if let Some(a) = cfg.acceleration_limits {

@@ -340,6 +340,17 @@ fn bad_configurations_are_clear_errors() {
         ControllerConfig::from_toml_str("controller = 2\npvc = false\nk_gamma = 750.0").unwrap();
     assert_eq!(good.controller, Nullspace::Damping);
     assert_eq!(good.k_gamma(), 750.0);
+    let e = Plan::new(
+        Model::panda(),
+        PathDescription::paper_circle(),
+        PlanConfig {
+            torque_margin: 1.5,
+            ..PlanConfig::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("torque_margin"), "{e}");
     // A path the IK cannot follow is an error naming s.
     let model = Model::panda().perturbed(1.05, 1.0).unwrap();
     let far = PathDescription::Circle {

@@ -88,3 +88,48 @@ fn the_secant_feedforward_keeps_t_on_t_nom_where_the_pointwise_one_drifts() {
     assert!(secant.abs() < 0.005, "secant: dP = {secant}");
     assert!(pointwise < -0.005, "pointwise: dP = {pointwise}");
 }
+
+#[test]
+fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_track() {
+    // With the paper's k_gamma = 12 the exact-model run leaves the nominal profile: in the braking phase after
+    // s ≈ 0.29 the profile sits exactly on the model's braking limit, the discretization leaves the state a
+    // little above it, and at the zero-inertia point near s = 0.45 the bounds then force acceleration. Planning
+    // on 97 % of the torque limits (the controller keeps the full limits) leaves the loop the room it needs.
+    let nominal = Model::panda();
+    let c3 = |margin: f64| {
+        let plan = Arc::new(
+            Plan::new(
+                nominal.clone(),
+                PathDescription::paper_circle(),
+                PlanConfig {
+                    torque_margin: margin,
+                    ..PlanConfig::default()
+                },
+            )
+            .unwrap(),
+        );
+        let m = run(
+            &plan,
+            &nominal,
+            &study_controller(Nullspace::JointPath, true, Some(12.0)),
+            &PlantConfig::default(),
+            &RunLimits::default(),
+            false,
+        )
+        .unwrap()
+        .metrics;
+        (m, plan.t_nom())
+    };
+    let (without, t0) = c3(0.0);
+    assert!(
+        without.infeasible_ticks > 0 && without.rmse_pos_mm > 5.0,
+        "no margin: {without:?}"
+    );
+    let (with, t3) = c3(0.03);
+    assert!(with.completed);
+    assert_eq!(with.torque_violation_ticks, 0, "{with:?}");
+    assert!(with.rmse_pos_mm <= 1.0, "RMSE {} mm", with.rmse_pos_mm);
+    // A 3 % torque margin costs about 1.5 % of T_nom (T scales as 1/√τ on a torque-limited profile).
+    let ratio = t3 / t0;
+    assert!(ratio > 1.005 && ratio < 1.03, "T_nom ratio {ratio}");
+}

@@ -48,6 +48,10 @@ pub struct PlanArgs {
     /// Path speed ṡ at s = 1 (1/s).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub sdot_end: f64,
+    /// Fraction of each torque limit held back from the nominal profile (the controller keeps the full
+    /// limits); 0 is the paper's setting.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub torque_margin: f64,
 }
 
 fn parse_scheme(s: &str) -> Result<Scheme, String> {
@@ -124,6 +128,7 @@ impl PlanArgs {
             acceleration_limits,
             sdot_start: self.sdot_start,
             sdot_end: self.sdot_end,
+            torque_margin: self.torque_margin,
             ..PlanConfig::default()
         };
         cfg.ik.samples = self.ik_samples;
