@@ -288,6 +288,12 @@ impl ControllerConfig {
                 format!("must be in [0, 1], got {}", self.end_speed_fraction),
             ));
         }
+        if self.lookahead_ticks > 1000 {
+            return Err(err(
+                "lookahead_ticks",
+                format!("must be at most 1000, got {}", self.lookahead_ticks),
+            ));
+        }
         if self.dt > 0.1 {
             return Err(err(
                 "dt",

@@ -216,6 +216,9 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
         return None;
     }
     let t = inp.table;
+    if t.grid.len() < 2 || t.coeffs.len() != t.grid.len() {
+        return None;
+    }
     let g_end = *t.grid.last()?;
     let delta = sd * dt;
     let x0 = sd * sd;

@@ -328,10 +328,12 @@ fn bad_configurations_are_clear_errors() {
         e.contains("end_speed_fraction") && e.contains("[0, 1]"),
         "{e}"
     );
-    let e = ControllerConfig::from_toml_str("lookahead_ticks = -3")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("lookahead_ticks"), "{e}");
+    for bad in ["lookahead_ticks = -3", "lookahead_ticks = 5000"] {
+        let e = ControllerConfig::from_toml_str(bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("lookahead_ticks"), "{bad}: {e}");
+    }
     let e = ControllerConfig::from_toml_str("kp = 1.0")
         .unwrap_err()
         .to_string();

@@ -1,7 +1,8 @@
 """fmpy co-simulates tspvc_controller.fmu against panda_plant.fmu (examples/cosim_fmpy.py) and must
 reproduce the in-process run of the study — Controller 3 + PVC, scenario 1 — within 1e-9 N m on every
 torque sample, with the same metrics. The reference comes from `tspvc_sim::run::run` through the Rust
-binary `fmu-reference` of the tests crate (built and run here with cargo).
+binary `fmu-reference` of the tests crate (the one `cargo test --workspace --release` built, or built and run
+here with cargo when it is missing or older than a source).
 
 Also through fmpy: bad use returns fmi2Error with the reason logged and the Python host survives, and
 two instances in one process stepped alternately equal one at a time.
@@ -45,8 +46,17 @@ def fmus(repo_root: Path) -> dict:
 def reference(repo_root: Path, tmp_path_factory) -> dict:
     """The in-process run: `cargo run --release -p tspvc-tests --bin fmu-reference -- --out ref.json`."""
     out = tmp_path_factory.mktemp("fmu_reference") / "reference.json"
-    cmd = ["cargo", "run", "--release", "--locked", "--quiet", "-p", "tspvc-tests", "--bin",
-           "fmu-reference", "--", "--out", str(out)]
+    # `cargo test --workspace --release` (scripts/test.sh) has built the binary with the workspace's feature
+    # set; `cargo run -p tspvc-tests` would resolve the features of that package alone and rebuild the
+    # dependencies (minutes on a fresh clone). Use the built one unless a source is newer than it.
+    from conftest import _newer_sources  # the dep-info check of the tspvc binary fixture
+
+    exe = _target(repo_root) / "release" / "fmu-reference"
+    if exe.is_file() and os.access(exe, os.X_OK) and _newer_sources(exe) is None:
+        cmd = [str(exe), "--out", str(out)]
+    else:
+        cmd = ["cargo", "run", "--release", "--locked", "--quiet", "-p", "tspvc-tests", "--bin",
+               "fmu-reference", "--", "--out", str(out)]
     r = subprocess.run(cmd, cwd=repo_root, capture_output=True, text=True, timeout=3600)
     if r.returncode != 0:
         pytest.fail(f"`{' '.join(cmd)}` failed:\n{r.stderr[-4000:]}", pytrace=False)
