@@ -56,13 +56,7 @@ pub fn run(a: &TuneArgs) -> anyhow::Result<()> {
     if let Some(v) = a.lookahead {
         cfg.lookahead_ticks = v;
     }
-    let r = tune(
-        &plan,
-        &nominal,
-        &cfg,
-        &plant,
-        threads,
-    )?;
+    let r = tune(&plan, &nominal, &cfg, &plant, threads)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());
