@@ -95,10 +95,18 @@ pub fn terminal(j: &StudyJson) -> String {
     }
     s.push_str("Findings of the paper, checked on these numbers:\n");
     s.push_str(&findings_list(j));
+    let _ = writeln!(
+        s,
+        "\nPVC look-ahead: {} (ours; --lookahead 0 gives the paper's PVC)",
+        match j.lookahead_ticks {
+            0 => "off".to_string(),
+            h => format!("{h} ticks"),
+        }
+    );
     let t = &j.timings;
     let _ = writeln!(
         s,
-        "\nwall time: planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s ({} threads)",
+        "wall time: planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s ({} threads)",
         t.planning, t.tuning, t.runs, t.files, t.total, j.threads
     );
     s
@@ -120,6 +128,19 @@ pub fn markdown(j: &StudyJson) -> String {
             crate::study::KGammaChoice::Tuned =>
                 "tuned on this simulator by the paper's procedure (smallest value in [0, 3000] without torque violations; 3000 when none)",
             crate::study::KGammaChoice::Paper => "the paper's values",
+        }
+    );
+    let _ = writeln!(
+        s,
+        "PVC look-ahead (ours, not in the paper): {}.\n",
+        if j.lookahead_ticks == 0 {
+            "off, the paper's PVC (bounds of the current tick only)".to_string()
+        } else {
+            format!(
+                "{} ticks (s̈ capped to keep the next state in the predicted controllable set; \
+                 `--lookahead 0` gives the paper's PVC)",
+                j.lookahead_ticks
+            )
         }
     );
     for (i, sc) in j.scenarios.iter().enumerate() {

@@ -159,5 +159,15 @@ fn study_json_has_the_documented_shape() {
         assert!(r.get(k).is_some(), "run key {k}");
     }
     assert_eq!(sc["runs"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        v["lookahead_ticks"],
+        tspvc::config::ControllerConfig::default().lookahead_ticks
+    );
+    let md = tspvc_sim::report::markdown(study());
+    let line = format!(
+        "PVC look-ahead (ours, not in the paper): {} ticks",
+        v["lookahead_ticks"]
+    );
+    assert!(md.contains(&line), "{md}");
     assert_eq!(v["scenarios"][1]["plant_mass_scale"], 1.1);
 }
