@@ -353,6 +353,27 @@ fn an_unknown_controller_is_refused() {
     assert_eq!(c.integer("controller"), 2);
 }
 
+#[test]
+fn lookahead_ticks_is_a_parameter_with_a_range() {
+    let f = load(CONTROLLER);
+    let c = f.instantiate("c", false);
+    for v in [-1, 1001] {
+        expect_error(
+            &c,
+            c.set_integer(&[f.vr("lookahead_ticks")], &[v]),
+            &format!("lookahead_ticks must be in [0, 1000], got {v}"),
+        );
+        assert_eq!(c.reset(), OK);
+    }
+    assert_eq!(c.set_integer(&[f.vr("lookahead_ticks")], &[0]), OK);
+    assert_eq!(c.enter_init(), OK);
+    assert_eq!(c.integer("lookahead_ticks"), 0);
+    // The default, in a second instance.
+    let d = f.instantiate("d", false);
+    assert_eq!(d.enter_init(), OK);
+    assert_eq!(d.integer("lookahead_ticks"), 8);
+}
+
 fn write(dir: &std::path::Path, name: &str, text: &str) -> String {
     std::fs::create_dir_all(dir).unwrap();
     let p = dir.join(name);
