@@ -24,7 +24,7 @@
 //! panic.
 
 use crate::model::NJ;
-use crate::topp::ToppProblem;
+use crate::topp::{grid_segment, ToppProblem};
 
 /// Per grid point the torque coefficients of the seven joints (a, b, c), flat, for the online look-ahead.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -32,8 +32,6 @@ pub struct TorqueTable {
     pub grid: Vec<f64>,
     /// `[a_1..a_7, b_1..b_7, c_1..c_7]` per grid point.
     pub coeffs: Vec<[f64; 3 * NJ]>,
-    /// The spacing of a uniform grid (to 1e-9 relative), for an O(1) lookup.
-    pub uniform_step: Option<f64>,
 }
 
 impl TorqueTable {
@@ -53,70 +51,35 @@ impl TorqueTable {
             }
             coeffs.push(c);
         }
-        let g = &p.grid;
-        let uniform_step = (g.len() >= 2)
-            .then(|| (g[g.len() - 1] - g[0]) / (g.len() - 1) as f64)
-            .filter(|&h| {
-                h > 0.0
-                    && g.iter()
-                        .enumerate()
-                        .all(|(i, &v)| (v - (g[0] + i as f64 * h)).abs() <= 1e-9 * h)
-            });
         Some(TorqueTable {
-            grid: g.clone(),
+            grid: p.grid.clone(),
             coeffs,
-            uniform_step,
         })
     }
 
     /// The interval i and weight w ∈ [0, 1] of s (clamped to the grid): the coefficients at s are
-    /// `coeffs[i] + w (coeffs[i + 1] − coeffs[i])`. The search starts at `hint` (updated), so a sweep costs
-    /// O(1) per call. Needs a grid of at least two points.
-    #[inline(always)]
-    pub fn locate(&self, s: f64, hint: &mut usize) -> (usize, f64) {
-        let g = &self.grid;
-        let n = g.len().min(self.coeffs.len());
+    /// `coeffs[i] + w (coeffs[i + 1] − coeffs[i])` ([`grid_segment`], O(1) on the planner's uniform grid).
+    /// Needs a grid of at least two points.
+    #[inline]
+    pub fn locate(&self, s: f64) -> (usize, f64) {
+        let n = self.grid.len().min(self.coeffs.len());
+        let g = &self.grid[..n];
         if n < 2 || !(s > g[0]) {
             return (0, 0.0);
         }
         if s >= g[n - 1] {
             return (n - 2, 1.0);
         }
-        if let Some(h) = self.uniform_step {
-            // A uniform grid: the interval directly (round-off may put w a hair outside [0, 1]).
-            let f = (s - g[0]) / h;
-            let i = (f as usize).min(n - 2);
-            *hint = i;
-            return (i, f - i as f64);
-        }
-        let mut i = (*hint).min(n - 2);
-        if !(g[i] <= s && s < g[i + 1]) {
-            let (lo, hi) = (i.saturating_sub(4), (i + 5).min(n - 1));
-            if g[lo] <= s && s < g[hi] {
-                while g[i] > s {
-                    i -= 1;
-                }
-                while g[i + 1] <= s {
-                    i += 1;
-                }
-            } else {
-                // Far from the hint: binary search (g[i] ≤ s < g[i + 1], i ≤ n − 2).
-                i = g[..n]
-                    .partition_point(|&v| v <= s)
-                    .saturating_sub(1)
-                    .min(n - 2);
-            }
-        }
-        *hint = i;
+        let i = grid_segment(g, s);
         (i, (s - g[i]) / (g[i + 1] - g[i]))
     }
 
     /// The coefficients at s (linear interpolation, clamped to the grid); see [`TorqueTable::locate`].
-    pub fn at(&self, s: f64, hint: &mut usize) -> [f64; 3 * NJ] {
+    pub fn at(&self, s: f64) -> [f64; 3 * NJ] {
         if self.grid.len().min(self.coeffs.len()) < 2 {
             return self.coeffs.first().copied().unwrap_or([0.0; 3 * NJ]);
         }
-        let (i, w) = self.locate(s, hint);
+        let (i, w) = self.locate(s);
         let (c0, c1) = (&self.coeffs[i], &self.coeffs[i + 1]);
         let mut out = [0.0; 3 * NJ];
         for k in 0..3 * NJ {
@@ -222,8 +185,7 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
     let g_end = *t.grid.last()?;
     let delta = sd * dt;
     let x0 = sd * sd;
-    let mut hint = 0usize;
-    let here = t.at(s, &mut hint);
+    let here = t.at(s);
     // The joints taken into account, and the measured discrepancy of their torque map.
     let mut joints = [0usize; NJ];
     let mut d1 = [0.0; NJ];
@@ -270,7 +232,7 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
         }
         // The spacing to the next point: one tick of travel.
         let spacing = delta;
-        let (i, w) = t.locate(sk, &mut hint);
+        let (i, w) = t.locate(sk);
         let (c0, c1) = (&t.coeffs[i], &t.coeffs[(i + 1).min(t.coeffs.len() - 1)]);
         for j in 0..used {
             let k = joints[j];

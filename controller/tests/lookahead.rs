@@ -29,13 +29,11 @@ fn the_table_interpolates_linearly_and_clamps_on_uniform_and_other_grids() {
     };
     let uniform = ToppProblem::uniform_grid(10);
     let other = vec![0.0, 0.1, 0.3, 0.6, 1.0];
-    for (grid, is_uniform) in [(uniform, true), (other, false)] {
+    for grid in [uniform, other] {
         let t = table(grid, lin);
-        assert_eq!(t.uniform_step.is_some(), is_uniform);
-        let mut hint = 0;
         // Up, down, far jumps and outside the grid.
         for &s in &[0.05, 0.07, 0.31, 0.99, 0.2, 0.0, 1.0, 0.55, -0.5, 1.5] {
-            let v = t.at(s, &mut hint);
+            let v = t.at(s);
             let sc = s.clamp(0.0, 1.0);
             let (a, b, c) = lin(sc);
             for k in 0..NJ {
@@ -71,8 +69,7 @@ fn the_cap_equals_the_general_fourier_motzkin_projection_of_the_predicted_stages
         let sd = 1.0 + 0.07 * case as f64;
         let x0 = sd * sd;
         // The closed loop's map: the table's at (s, ṡ) plus a discrepancy.
-        let mut hint = 0;
-        let here = t.at(s, &mut hint);
+        let here = t.at(s);
         let d1: [f64; NJ] = std::array::from_fn(|k| 0.05 * ((case * 7 + k) as f64).sin());
         let d2: [f64; NJ] = std::array::from_fn(|k| 2.0 * ((case * 3 + 2 * k) as f64).cos());
         let beta1: [f64; NJ] = std::array::from_fn(|k| here[k] + d1[k]);
@@ -112,7 +109,7 @@ fn the_cap_equals_the_general_fourier_motzkin_projection_of_the_predicted_stages
                 continue;
             }
             let mvc = (horizon - 1 - m) % 2 == 0;
-            let c = t.at(sk, &mut hint);
+            let c = t.at(sk);
             let mut rows = vec![Row::new(0.0, -1.0, 0.0)];
             if k_next.is_finite() {
                 rows.push(Row::new(2.0 * delta, 1.0, k_next));
@@ -176,9 +173,8 @@ fn dip_run(horizon: usize) -> (usize, f64) {
     let dt = 1e-3;
     let (mut s, mut sd) = (0.3, 1.8);
     let (mut crossed, mut lowest) = (0, f64::INFINITY);
-    let mut hint = 0;
     while s < 0.7 {
-        let c = t.at(s, &mut hint);
+        let c = t.at(s);
         let beta1: [f64; NJ] = std::array::from_fn(|k| c[k]);
         let beta2: [f64; NJ] = std::array::from_fn(|k| c[NJ + k] * sd * sd + c[2 * NJ + k]);
         let iv = interval(&beta1, &beta2, &tau_min, &tau_max, 100.0);

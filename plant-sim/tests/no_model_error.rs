@@ -96,7 +96,7 @@ fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_t
     // little above it, and at the zero-inertia point near s = 0.45 the bounds then force acceleration. Planning
     // on 97 % of the torque limits (the controller keeps the full limits) leaves the loop the room it needs.
     let nominal = Model::panda();
-    let c3 = |margin: f64| {
+    let exact_run = |controller: Nullspace, k_gamma: f64, margin: f64| {
         let plan = Arc::new(
             Plan::new(
                 nominal.clone(),
@@ -111,7 +111,7 @@ fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_t
         let m = run(
             &plan,
             &nominal,
-            &study_controller(Nullspace::JointPath, true, Some(12.0)),
+            &study_controller(controller, true, Some(k_gamma)),
             &PlantConfig::default(),
             &RunLimits::default(),
             false,
@@ -120,6 +120,7 @@ fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_t
         .metrics;
         (m, plan.t_nom())
     };
+    let c3 = |margin: f64| exact_run(Nullspace::JointPath, 12.0, margin);
     let (without, t0) = c3(0.0);
     assert!(
         without.infeasible_ticks > 0 && without.rmse_pos_mm > 5.0,
@@ -132,4 +133,18 @@ fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_t
     // A 3 % torque margin costs about 1.5 % of T_nom (T scales as 1/√τ on a torque-limited profile).
     let ratio = t3 / t0;
     assert!(ratio > 1.005 && ratio < 1.03, "T_nom ratio {ratio}");
+    // Controller 2 (paper's k_gamma 750): its nullspace drifts off the IK joint path the profile was planned
+    // on, and it needs a larger margin.
+    let (c2_without, _) = exact_run(Nullspace::Damping, 750.0, 0.0);
+    assert!(
+        c2_without.infeasible_ticks > 0,
+        "C2, no margin: {c2_without:?}"
+    );
+    let (c2_with, _) = exact_run(Nullspace::Damping, 750.0, 0.1);
+    assert_eq!(c2_with.torque_violation_ticks, 0, "C2, 10 %: {c2_with:?}");
+    assert!(
+        c2_with.rmse_pos_mm <= 1.0,
+        "C2, 10 %: RMSE {} mm",
+        c2_with.rmse_pos_mm
+    );
 }

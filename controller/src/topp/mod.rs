@@ -26,7 +26,7 @@ pub use lp::{
     XInterval,
 };
 pub use problem::{torque_coefficients, Scheme, Stage, ToppProblem, TorqueCoefficients};
-pub use profile::{Profile, ProfileCursor};
+pub use profile::{grid_segment, Profile, ProfileCursor};
 pub use solve::solve;
 
 /// An error of problem set-up or of the solve. Each message names what is wrong and where.

@@ -16,6 +16,27 @@ pub struct Profile {
     pub controllable: Vec<(f64, f64)>,
 }
 
+/// The interval i of a strictly increasing grid with `grid[i] ≤ s < grid[i + 1]`, clamped to
+/// `0..=grid.len() − 2` (0 for NaN or a grid of fewer than two points). O(1) on a uniform grid (the planner's:
+/// the guess is verified), binary search otherwise. No allocation, no panic.
+#[inline]
+pub fn grid_segment(grid: &[f64], s: f64) -> usize {
+    let n = grid.len().saturating_sub(1);
+    if n == 0 {
+        return 0;
+    }
+    let (s0, sn) = (grid[0], grid[n]);
+    if s > s0 && s < sn {
+        let g = ((((s - s0) / (sn - s0)) * n as f64) as usize).min(n - 1);
+        if grid[g] <= s && s < grid[g + 1] {
+            return g;
+        }
+    }
+    grid.partition_point(|&v| v <= s)
+        .saturating_sub(1)
+        .min(n - 1)
+}
+
 impl Profile {
     /// The profile through the nodes (s_i, x_i), with u recomputed (notes §2.4).
     pub fn from_nodes(s: Vec<f64>, x: Vec<f64>, controllable: Vec<(f64, f64)>) -> Profile {
@@ -71,17 +92,7 @@ impl Profile {
         if s.is_nan() || n == 0 || self.s.len() != n + 1 {
             return None;
         }
-        // A uniform grid (the planner's): the segment directly, verified.
-        let (s0, sn) = (self.s[0], self.s[n]);
-        if s > s0 && s < sn {
-            let g = (((s - s0) / (sn - s0)) * n as f64) as usize;
-            let g = g.min(n - 1);
-            if self.s[g] <= s && s < self.s[g + 1] {
-                return Some(g);
-            }
-        }
-        let count = self.s.partition_point(|&v| v <= s);
-        Some(count.saturating_sub(1).min(n - 1))
+        Some(grid_segment(&self.s, s))
     }
 
     /// (ṡ_r(s), s̈_r(s)) on segment i (notes §2.4). s is clamped to [s_0, s_N]; at and beyond s_N, ṡ_r = √x_N
