@@ -10,21 +10,20 @@
 //!
 //! CPU pinning is the caller's (e.g. `taskset -c 0 tspvc-bridge bench`; children inherit the affinity).
 
-use crate::controller_node::{self, ControllerArgs};
+use crate::error::NodeError;
+use crate::nodes::controller::{self, ControllerArgs};
 use crate::util::LatencyStats;
-use anyhow::{anyhow, Context};
 use clap::Parser;
 use serde::Serialize;
 use serde_json::Value;
 use std::io::Read;
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tspvc::config::Nullspace;
-use tspvc::controller::Controller;
-use tspvc::model::Model;
-use tspvc_sim::plant::{Plant, PlantConfig};
-use tspvc_sim::study::study_controller;
+use tspvc_controller::controller::Controller;
+use tspvc_controller::model::Model;
+use tspvc_plant_sim::plant::{Plant, PlantConfig};
 
 /// The benchmark's options.
 #[derive(Clone, Debug, clap::Args)]
@@ -75,25 +74,32 @@ pub struct ChildGuard(pub Option<Child>);
 
 impl ChildGuard {
     /// SIGINT, wait up to `wait`, then SIGKILL; returns the child's stdout.
-    pub fn interrupt_and_collect(&mut self, wait: Duration) -> anyhow::Result<String> {
+    pub fn interrupt_and_collect(&mut self, wait: Duration) -> Result<String, NodeError> {
         let Some(mut c) = self.0.take() else {
             return Ok(String::new());
         };
         crate::util::interrupt(&c);
         let t0 = Instant::now();
         while t0.elapsed() < wait {
-            if c.try_wait()?.is_some() {
+            if c.try_wait()
+                .map_err(NodeError::io("waiting for a child"))?
+                .is_some()
+            {
                 break;
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        if c.try_wait()?.is_none() {
+        if c.try_wait()
+            .map_err(NodeError::io("waiting for a child"))?
+            .is_none()
+        {
             let _ = c.kill();
         }
         let _ = c.wait();
         let mut out = String::new();
         if let Some(mut s) = c.stdout.take() {
-            s.read_to_string(&mut out)?;
+            s.read_to_string(&mut out)
+                .map_err(NodeError::io("reading a child's output"))?;
         }
         Ok(out)
     }
@@ -108,8 +114,8 @@ impl Drop for ChildGuard {
     }
 }
 
-fn spawn_plant(extra: &[&str], port: u16) -> anyhow::Result<ChildGuard> {
-    let exe = std::env::current_exe().context("finding this binary")?;
+fn spawn_plant(extra: &[&str], port: u16) -> Result<ChildGuard, NodeError> {
+    let exe = std::env::current_exe().map_err(NodeError::io("finding this binary"))?;
     let child = Command::new(exe)
         .arg("plant")
         .args(extra)
@@ -117,17 +123,20 @@ fn spawn_plant(extra: &[&str], port: u16) -> anyhow::Result<ChildGuard> {
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
-        .context("starting the plant child")?;
+        .map_err(NodeError::io("starting the plant child"))?;
     Ok(ChildGuard(Some(child)))
 }
 
-fn plant_status(out: &str) -> anyhow::Result<PlantStatusJson> {
+fn plant_status(out: &str) -> Result<PlantStatusJson, NodeError> {
     let line = out
         .lines()
         .rev()
         .find(|l| l.starts_with('{'))
-        .ok_or_else(|| anyhow!("the plant printed no summary"))?;
-    let v: Value = serde_json::from_str(line)?;
+        .ok_or_else(|| NodeError::Bench("the plant printed no summary".into()))?;
+    let v: Value = serde_json::from_str(line).map_err(|source| NodeError::Json {
+        what: "the plant's summary".into(),
+        source,
+    })?;
     let c = &v["counters"];
     let n = |k: &str| c[k].as_u64().unwrap_or(0);
     let r = &v["rtt"];
@@ -159,7 +168,7 @@ struct PlantStatusJson {
     rtt: LatencyStats,
 }
 
-fn controller_args(port: u16, extra: &[String]) -> anyhow::Result<ControllerArgs> {
+fn controller_args(port: u16, extra: &[String]) -> Result<ControllerArgs, NodeError> {
     let mut v: Vec<String> = vec![
         "controller".into(),
         "--connect".into(),
@@ -170,31 +179,28 @@ fn controller_args(port: u16, extra: &[String]) -> anyhow::Result<ControllerArgs
         "30".into(),
     ];
     v.extend_from_slice(extra);
-    Ok(ControllerCli::try_parse_from(v)?.a)
+    ControllerCli::try_parse_from(v)
+        .map(|c| c.a)
+        .map_err(|e| NodeError::Bench(format!("controller options: {e}")))
 }
 
-/// Runs the benchmark.
-pub fn run(a: &BenchArgs) -> anyhow::Result<BenchReport> {
-    // 1. In process.
+/// Runs the benchmark; `stop` (SIGINT) ends the network runs early.
+pub fn run(a: &BenchArgs, stop: &AtomicBool) -> Result<BenchReport, NodeError> {
+    // 1. In process, with the controller node's own settings.
     let nominal = Model::panda();
-    let cfg = study_controller(
-        Nullspace::JointPath,
-        true,
-        Some(Nullspace::JointPath.paper_k_gamma(false)),
-    );
-    let dummy = controller_args(a.port, &[])?;
-    let (plan, _) = controller_node::settings(&dummy)?;
+    let s = controller_args(a.port, &[])?.settings()?;
+    let (plan, cfg) = (s.plan.clone(), s.cfg().clone());
     let n = (a.lockstep_seconds / cfg.dt).round().max(1.0) as usize;
-    let mut ctrl = Controller::new(Arc::clone(&plan), cfg.clone()).map_err(|e| anyhow!("{e}"))?;
-    let mut plant =
-        Plant::new(&nominal, PlantConfig::default(), plan.q_start()).map_err(|e| anyhow!("{e}"))?;
+    let mut ctrl =
+        Controller::new(Arc::clone(&plan), cfg.clone()).map_err(|e| NodeError::Setup(e.into()))?;
+    let mut plant = Plant::new(&nominal, PlantConfig::default(), plan.q_start())?;
     let mut step_us = Vec::with_capacity(n);
     let t0 = Instant::now();
     for _ in 0..n {
         let ts = Instant::now();
         let m = plant.measure();
         let cmd = ctrl.step(&m);
-        plant.step(&cmd.tau).map_err(|e| anyhow!("{e}"))?;
+        plant.step(&cmd.tau)?;
         step_us.push(ts.elapsed().as_secs_f64() * 1e6);
     }
     let in_process = n as f64 / t0.elapsed().as_secs_f64();
@@ -206,9 +212,9 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<BenchReport> {
         a.port,
         &["--duration".into(), format!("{}", a.lockstep_seconds)],
     )?;
-    let rep = controller_node::run(&ca)?;
+    let rep = controller::run(&ca, stop)?;
     if let Some(why) = &rep.aborted {
-        return Err(anyhow!("lockstep run stopped: {why}"));
+        return Err(NodeError::Bench(format!("lockstep run stopped: {why}")));
     }
     let ps = plant_status(&plant.interrupt_and_collect(Duration::from_secs(5))?)?;
     eprintln!(
@@ -226,7 +232,7 @@ pub fn run(a: &BenchArgs) -> anyhow::Result<BenchReport> {
             format!("{}", a.realtime_seconds),
         ],
     )?;
-    let rep_rt = controller_node::run(&ca)?;
+    let rep_rt = controller::run(&ca, stop)?;
     if let Some(why) = &rep_rt.aborted {
         eprintln!("bench: realtime run stopped: {why}");
     }

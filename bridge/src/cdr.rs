@@ -193,7 +193,8 @@ impl<'a> CdrReader<'a> {
         Ok(n)
     }
 
-    pub fn string(&mut self, what: &'static str) -> Result<String, CdrError> {
+    /// A string, borrowed from the message (no allocation).
+    pub fn str(&mut self, what: &'static str) -> Result<&'a str, CdrError> {
         let n = self.count(what, 1)?;
         if n == 0 {
             return Err(CdrError::Invalid {
@@ -201,7 +202,8 @@ impl<'a> CdrReader<'a> {
                 message: "string length 0 (a CDR string includes its NUL)".into(),
             });
         }
-        let bytes = &self.data[self.pos..self.pos + n];
+        let data: &'a [u8] = self.data;
+        let bytes = &data[self.pos..self.pos + n];
         self.pos += n;
         if bytes[n - 1] != 0 {
             return Err(CdrError::Invalid {
@@ -209,10 +211,19 @@ impl<'a> CdrReader<'a> {
                 message: "string is not NUL-terminated".into(),
             });
         }
-        String::from_utf8(bytes[..n - 1].to_vec()).map_err(|e| CdrError::Invalid {
+        std::str::from_utf8(&bytes[..n - 1]).map_err(|e| CdrError::Invalid {
             what,
             message: format!("string is not UTF-8: {e}"),
         })
+    }
+
+    pub fn string(&mut self, what: &'static str) -> Result<String, CdrError> {
+        self.str(what).map(str::to_owned)
+    }
+
+    /// A sequence length, checked against the bytes left (each element needs at least `min_size` bytes).
+    pub fn seq_len(&mut self, what: &'static str, min_size: usize) -> Result<usize, CdrError> {
+        self.count(what, min_size)
     }
 
     pub fn strings(&mut self, what: &'static str) -> Result<Vec<String>, CdrError> {

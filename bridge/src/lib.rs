@@ -1,24 +1,20 @@
 //! The zenoh bridge of TS-PVC: the simulated plant, the controller and an MCAP recorder as network nodes
-//! that speak ROS 2 CDR messages over zenoh (README, section "The zenoh bridge").
+//! that speak ROS 2 CDR messages over zenoh (`docs/bridge.md`). The bridge moves messages; the control laws
+//! are the library's (`tspvc_controller::controller::Controller`, the approach move) or an FMU's.
 //!
-//! - [`cdr`], [`msgs`]: the CDR encoding and the ROS 2 messages (plain structs, no zenoh);
+//! - [`cdr`], [`msgs`]: the CDR encoding and the ROS 2 messages (plain structs, no zenoh), with
+//!   allocation-free codecs for the nodes' hot path;
 //! - [`protocol`]: the key expressions, encodings and QoS of one robot; [`session`]: opening a session;
-//! - [`plant_node`], [`controller_node`], [`record_node`]: one loop per node; [`bench`]: the benchmark;
-//! - [`approach`]: the joint-space move to the planned start against a plant that refuses reset;
-//! - [`fmu_host`]: a minimal FMI 2.0 Co-Simulation importer (libloading; also the host of the FMU tests in
-//!   `tests/`), and [`fmu_law`]: an FMU as the controller node's control law (`controller --fmu FILE`);
-//!
-//! The bridge moves messages; the control laws are `tspvc::controller::Controller` (or an FMU) and [`approach`].
+//! - [`nodes`]: the plant, controller and recorder nodes; [`bench`]: the benchmark;
+//! - [`error`]: why a node could not run, with its exit code.
 
-pub mod approach;
+#![deny(unsafe_op_in_unsafe_fn)]
+
 pub mod bench;
 pub mod cdr;
-pub mod controller_node;
-pub mod fmu_host;
-pub mod fmu_law;
+pub mod error;
 pub mod msgs;
-pub mod plant_node;
+pub mod nodes;
 pub mod protocol;
-pub mod record_node;
 pub mod session;
 pub mod util;

@@ -5,7 +5,11 @@
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
-use tspvc_bridge::{bench, controller_node, plant_node, record_node};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use tspvc_bridge::bench;
+use tspvc_bridge::error::NodeError;
+use tspvc_bridge::nodes::{controller, plant, record};
 
 #[derive(Parser)]
 #[command(name = "tspvc-bridge", version, about = "The zenoh bridge of TS-PVC")]
@@ -17,13 +21,69 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// The simulated Panda as a node: publishes its state, applies torque commands.
-    Plant(plant_node::PlantArgs),
+    Plant(plant::PlantArgs),
     /// The TS-PVC controller as a node: subscribes to the state, publishes commands and diagnostics.
-    Controller(controller_node::ControllerArgs),
+    Controller(controller::ControllerArgs),
     /// Records everything under tspvc/<robot>/ to an MCAP file.
-    Record(record_node::RecordArgs),
+    Record(record::RecordArgs),
     /// Lockstep steps per second and round-trip times beside the in-process loop; 1 kHz realtime misses.
     Bench(bench::BenchArgs),
+}
+
+/// The process's stop flag, set by SIGINT and SIGTERM.
+fn install_stop_handler() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    if let Err(e) = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst)) {
+        eprintln!("tspvc-bridge: cannot install the SIGINT handler: {e}");
+    }
+    flag
+}
+
+/// Runs the command; Ok(exit code) when it ran (a controller that stopped on a fault included).
+fn run(cli: &Cli, stop: &AtomicBool) -> Result<u8, NodeError> {
+    Ok(match &cli.cmd {
+        Cmd::Plant(a) => {
+            let s = plant::run(a, stop)?;
+            u8::from(s.error.is_some())
+        }
+        Cmd::Record(a) => {
+            record::run(a, stop)?;
+            0
+        }
+        Cmd::Controller(a) => {
+            let rep = controller::run(a, stop)?;
+            if a.json {
+                let text =
+                    serde_json::to_string_pretty(&rep).map_err(|source| NodeError::Json {
+                        what: "the report".into(),
+                        source,
+                    })?;
+                println!("{text}");
+            } else if let Some(m) = &rep.metrics {
+                println!(
+                    "completed {}, T = {:.4} s (T_nom {:.4} s), position RMSE {:.3} mm, angle RMSE {:.4} rad, \
+                     torque violation ticks {}, min gamma {:.3}",
+                    m.completed, m.t, rep.t_nom, m.rmse_pos_mm, m.rmse_angle_rad,
+                    m.torque_violation_ticks, m.min_gamma
+                );
+            }
+            rep.exit_code()
+        }
+        Cmd::Bench(a) => {
+            let r = bench::run(a, stop)?;
+            if a.json {
+                let text = serde_json::to_string_pretty(&r).map_err(|source| NodeError::Json {
+                    what: "the figures".into(),
+                    source,
+                })?;
+                println!("{text}");
+            } else {
+                bench::print(&r);
+            }
+            0
+        }
+    })
 }
 
 fn main() -> ExitCode {
@@ -38,45 +98,20 @@ fn main() -> ExitCode {
             };
         }
     };
-    let r: anyhow::Result<u8> = match &cli.cmd {
-        Cmd::Plant(a) => plant_node::run(a).map(|s| if s.error.is_some() { 1 } else { 0 }),
-        Cmd::Record(a) => record_node::run(a).map(|_| 0),
-        Cmd::Controller(a) => controller_node::run(a).and_then(|rep| {
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&rep)?);
-            } else if let Some(m) = &rep.metrics {
-                println!(
-                    "completed {}, T = {:.4} s (T_nom {:.4} s), position RMSE {:.3} mm, angle RMSE {:.4} rad, \
-                     torque violation ticks {}, min gamma {:.3}",
-                    m.completed, m.t, rep.t_nom, m.rmse_pos_mm, m.rmse_angle_rad,
-                    m.torque_violation_ticks, m.min_gamma
-                );
-            }
-            Ok(match &rep.aborted {
-                None => 0,
-                Some(w) if w.starts_with("interrupted") => 0,
-                Some(w) if w.starts_with("no plant") => 4,
-                Some(_) => 3,
-            })
-        }),
-        Cmd::Bench(a) => bench::run(a).and_then(|r| {
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&r)?);
-            } else {
-                bench::print(&r);
-            }
-            Ok(0)
-        }),
+    let stop = install_stop_handler();
+    let node = match &cli.cmd {
+        Cmd::Plant(_) => "plant",
+        Cmd::Controller(_) => "controller",
+        Cmd::Record(_) => "record",
+        Cmd::Bench(_) => "bench",
     };
-    match r {
+    match run(&cli, &stop) {
         Ok(code) => ExitCode::from(code),
         Err(e) => {
+            let code = e.exit_code();
+            let e = anyhow::Error::new(e).context(format!("tspvc-bridge {node}"));
             eprintln!("tspvc-bridge: error: {e:#}");
-            if e.downcast_ref::<controller_node::BadArgument>().is_some() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
+            ExitCode::from(code)
         }
     }
 }

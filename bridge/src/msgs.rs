@@ -1,5 +1,7 @@
-//! The ROS 2 messages of the protocol and their CDR encoding (see [`crate::cdr`]), plus the JSON
-//! diagnostics. Plain structs: nothing here knows about zenoh.
+//! The ROS 2 messages of the protocol and their CDR encoding (see [`crate::cdr`]): plain structs, nothing
+//! here knows about zenoh. The full messages (`JointState`, `PoseStamped`, `TwistStamped`) for tools and
+//! tests, and allocation-free codecs of the same bytes for the nodes' hot path ([`Joints7`], [`decode_pose`],
+//! [`encode_pose`], ...). The JSON diagnostics are `tspvc_record::DiagnosticsMsg`.
 //!
 //! | type | fields |
 //! |---|---|
@@ -10,9 +12,10 @@
 //! | `geometry_msgs/msg/TwistStamped` | `Header header`, `Twist twist {Vector3 linear, Vector3 angular}` |
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
-use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
-use tspvc::controller::{Command, Phase, StepStatus};
+use tspvc_controller::geometry::xyzw;
+use tspvc_controller::model::NJ;
 
 /// `builtin_interfaces/msg/Time`.
 #[derive(
@@ -206,7 +209,7 @@ impl PoseStamped {
         PoseStamped {
             header,
             position: [p.x, p.y, p.z],
-            orientation: quaternion_xyzw(r),
+            orientation: xyzw(r),
         }
     }
 
@@ -224,13 +227,6 @@ impl PoseStamped {
                 .into_inner(),
         )
     }
-}
-
-/// (x, y, z, w) of the unit quaternion of a rotation matrix, w ≥ 0.
-pub fn quaternion_xyzw(r: &Matrix3<f64>) -> [f64; 4] {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
-    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
-    [s * q.i, s * q.j, s * q.k, s * q.w]
 }
 
 impl TwistStamped {
@@ -294,141 +290,163 @@ pub fn parse_rotation_attachment(b: &[u8]) -> Option<Matrix3<f64>> {
     Some(r)
 }
 
-/// What the controller node is doing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Stage {
-    /// Moving in joint space from where the arm is to the planned start (against a plant that refused reset).
-    Approach,
-    /// Following the path (the controller's own settling, path and done phases).
-    Path,
+/// A `sensor_msgs/msg/JointState` of the 7-joint arm, decoded and encoded without allocating: the hot path
+/// of both nodes (the plant's state, the controller's command). The arrays are in the receiver's joint order.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Joints7 {
+    pub stamp: Time,
+    /// `None`: the sequence was empty.
+    pub position: Option<[f64; NJ]>,
+    pub velocity: Option<[f64; NJ]>,
+    pub effort: Option<[f64; NJ]>,
 }
 
-/// A time as Foxglove's JSON schemas write it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct JsonTime {
-    pub sec: i64,
-    pub nsec: u32,
+/// A JointState that is not one of the arm's 7 joints.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum JointsError {
+    #[error(transparent)]
+    Cdr(#[from] CdrError),
+    #[error("{field} has {count} entries, expected 0 or {NJ}")]
+    Count { field: &'static str, count: usize },
+    #[error("name has {0} entries, expected {NJ} (or none: joint order)")]
+    Names(usize),
+    #[error("unknown joint name \"{0}\"")]
+    UnknownName(String),
+    #[error("joint name \"{0}\" given twice")]
+    Duplicate(String),
 }
 
-impl From<Time> for JsonTime {
-    fn from(t: Time) -> JsonTime {
-        JsonTime {
-            sec: t.sec as i64,
-            nsec: t.nanosec,
+fn read_joint_seq(
+    r: &mut CdrReader<'_>,
+    field: &'static str,
+    order: &[usize; NJ],
+) -> Result<Option<[f64; NJ]>, JointsError> {
+    match r.seq_len(field, 8)? {
+        0 => Ok(None),
+        NJ => {
+            let mut v = [0.0; NJ];
+            for &i in order {
+                v[i] = r.f64(field)?;
+            }
+            Ok(Some(v))
+        }
+        count => Err(JointsError::Count { field, count }),
+    }
+}
+
+impl Joints7 {
+    /// Decodes a JointState; a message that names its joints is reordered to `names` (unknown, missing or
+    /// repeated names are errors), one with no names is taken in joint order.
+    pub fn decode(data: &[u8], names: &[String]) -> Result<Joints7, JointsError> {
+        let mut r = CdrReader::new(data)?;
+        let stamp = Time {
+            sec: r.i32("header.stamp.sec")?,
+            nanosec: r.u32("header.stamp.nanosec")?,
+        };
+        r.str("header.frame_id")?;
+        let mut order = [0, 1, 2, 3, 4, 5, 6];
+        match r.seq_len("name", 5)? {
+            0 => {}
+            NJ => {
+                let mut seen = [false; NJ];
+                for slot in order.iter_mut() {
+                    let n = r.str("name")?;
+                    let i = names
+                        .iter()
+                        .position(|x| x == n)
+                        .ok_or_else(|| JointsError::UnknownName(n.to_owned()))?;
+                    if seen[i] {
+                        return Err(JointsError::Duplicate(n.to_owned()));
+                    }
+                    seen[i] = true;
+                    *slot = i;
+                }
+            }
+            n => return Err(JointsError::Names(n)),
+        }
+        let m = Joints7 {
+            stamp,
+            position: read_joint_seq(&mut r, "position", &order)?,
+            velocity: read_joint_seq(&mut r, "velocity", &order)?,
+            effort: read_joint_seq(&mut r, "effort", &order)?,
+        };
+        r.finish()?;
+        Ok(m)
+    }
+
+    /// Encodes into `w` (reset first); `names` empty for joint order.
+    pub fn encode_into(&self, w: &mut CdrWriter, frame_id: &str, names: &[String]) {
+        w.reset();
+        w.i32(self.stamp.sec);
+        w.u32(self.stamp.nanosec);
+        w.string(frame_id);
+        w.strings(names);
+        for v in [&self.position, &self.velocity, &self.effort] {
+            w.f64_seq(v.as_ref().map_or(&[][..], |a| &a[..]));
         }
     }
 }
 
-/// `{x, y, z}`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Xyz {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
+/// The fields of a `geometry_msgs/msg/PoseStamped` a receiver uses, decoded without allocating.
+pub fn decode_pose(data: &[u8]) -> Result<(Time, [f64; 3], [f64; 4]), CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let stamp = Time {
+        sec: r.i32("header.stamp.sec")?,
+        nanosec: r.u32("header.stamp.nanosec")?,
+    };
+    r.str("header.frame_id")?;
+    let position = read_xyz(&mut r, "pose.position")?;
+    let o = "pose.orientation";
+    let orientation = [r.f64(o)?, r.f64(o)?, r.f64(o)?, r.f64(o)?];
+    r.finish()?;
+    Ok((stamp, position, orientation))
 }
 
-impl From<&Vector3<f64>> for Xyz {
-    fn from(v: &Vector3<f64>) -> Xyz {
-        Xyz {
-            x: v.x,
-            y: v.y,
-            z: v.z,
-        }
+/// The fields of a `geometry_msgs/msg/TwistStamped`, decoded without allocating.
+pub fn decode_twist(data: &[u8]) -> Result<(Time, [f64; 3], [f64; 3]), CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let stamp = Time {
+        sec: r.i32("header.stamp.sec")?,
+        nanosec: r.u32("header.stamp.nanosec")?,
+    };
+    r.str("header.frame_id")?;
+    let linear = read_xyz(&mut r, "twist.linear")?;
+    let angular = read_xyz(&mut r, "twist.angular")?;
+    r.finish()?;
+    Ok((stamp, linear, angular))
+}
+
+/// Encodes a PoseStamped (w ≥ 0) into `w` without allocating.
+pub fn encode_pose(
+    w: &mut CdrWriter,
+    stamp: Time,
+    frame_id: &str,
+    p: &Vector3<f64>,
+    r: &Matrix3<f64>,
+) {
+    w.reset();
+    w.i32(stamp.sec);
+    w.u32(stamp.nanosec);
+    w.string(frame_id);
+    for v in p.iter().chain(xyzw(r).iter()) {
+        w.f64(*v);
     }
 }
 
-/// `{x, y, z, w}`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Xyzw {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-    pub w: f64,
-}
-
-impl From<[f64; 4]> for Xyzw {
-    fn from(q: [f64; 4]) -> Xyzw {
-        Xyzw {
-            x: q[0],
-            y: q[1],
-            z: q[2],
-            w: q[3],
-        }
-    }
-}
-
-/// The JSON message on `diagnostics`: one per command, from the same controller call.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct DiagnosticsMsg {
-    /// The stamp of the state this tick answers (= the command's stamp), as `{sec, nsec}` like the
-    /// recorder's `tspvc.Diagnostics` (whose schema this message satisfies, with extra fields).
-    pub timestamp: JsonTime,
-    pub stage: Stage,
-    /// The controller's phase (settling, path, done); `settling` during the approach.
-    pub phase: Phase,
-    /// "ok", or why the tick failed.
-    pub status: String,
-    /// Path clock (s), 0 while settling.
-    pub t: f64,
-    pub s: f64,
-    pub s_dot: f64,
-    pub s_ddot: f64,
-    pub gamma: f64,
-    /// Bounds of s̈ from the torque limits; null when unbounded (no PVC, or outside the path phase).
-    pub s_ddot_min: Option<f64>,
-    pub s_ddot_max: Option<f64>,
-    /// The look-ahead's cap on s̈; null when none.
-    pub s_ddot_cap: Option<f64>,
-    pub feasible: bool,
-    pub s_dot_r: f64,
-    pub s_ddot_r: f64,
-    /// Desired TCP position (m) and orientation R_d(s) (unit quaternion), base frame.
-    pub p_d: Xyz,
-    pub q_d: Xyzw,
-    pub position_error: f64,
-    pub angle_error: f64,
-    pub torque_excess: f64,
-}
-
-fn finite(x: f64) -> Option<f64> {
-    x.is_finite().then_some(x)
-}
-
-fn status_text(s: &StepStatus) -> String {
-    match s {
-        StepStatus::Ok => "ok".into(),
-        StepStatus::InvalidMeasurement(f) => format!("invalid measurement: {f}"),
-        StepStatus::Singular => "singular".into(),
-    }
-}
-
-impl DiagnosticsMsg {
-    /// The diagnostics of a command; `r_d` is the desired orientation R_d(s).
-    pub fn new(stamp: Time, stage: Stage, cmd: &Command, r_d: &Matrix3<f64>) -> DiagnosticsMsg {
-        let d = &cmd.diag;
-        DiagnosticsMsg {
-            timestamp: JsonTime::from(stamp),
-            stage,
-            phase: d.phase,
-            status: status_text(&cmd.status),
-            t: d.t,
-            s: d.s,
-            s_dot: d.s_dot,
-            s_ddot: d.s_ddot,
-            gamma: d.gamma,
-            s_ddot_min: finite(d.s_ddot_min),
-            s_ddot_max: finite(d.s_ddot_max),
-            s_ddot_cap: finite(d.s_ddot_cap),
-            feasible: d.feasible,
-            s_dot_r: d.s_dot_r,
-            s_ddot_r: d.s_ddot_r,
-            p_d: Xyz::from(&d.p_d),
-            q_d: Xyzw::from(quaternion_xyzw(r_d)),
-            position_error: d.position_error,
-            angle_error: d.angle_error,
-            torque_excess: d.torque_excess,
-        }
+/// Encodes a TwistStamped into `w` without allocating.
+pub fn encode_twist(
+    w: &mut CdrWriter,
+    stamp: Time,
+    frame_id: &str,
+    v: &Vector3<f64>,
+    om: &Vector3<f64>,
+) {
+    w.reset();
+    w.i32(stamp.sec);
+    w.u32(stamp.nanosec);
+    w.string(frame_id);
+    for x in v.iter().chain(om.iter()) {
+        w.f64(*x);
     }
 }
 
@@ -524,7 +542,7 @@ mod tests {
 
     #[test]
     fn rotation_attachment_round_trips_bit_for_bit() {
-        let r = tspvc::model::rot_x(0.3) * tspvc::model::rot_z(-1.1);
+        let r = tspvc_controller::model::rot_x(0.3) * tspvc_controller::model::rot_z(-1.1);
         assert_eq!(parse_rotation_attachment(&rotation_attachment(&r)), Some(r));
         assert_eq!(parse_rotation_attachment(&[0u8; 71]), None);
         let p = PoseStamped::from_matrix(Header::default(), &Vector3::zeros(), &r);

@@ -30,16 +30,19 @@ pub struct Keys {
 /// The first segment of every key.
 pub const PREFIX: &str = "tspvc";
 
+/// A robot name that is not one key-expression chunk.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("--robot: \"{0}\" is not a valid name (one key-expression chunk: no '/', '*', '$', '?', '#' or spaces)")]
+pub struct BadRobotName(pub String);
+
 /// A robot name must be one non-empty key-expression chunk.
-pub fn check_robot_name(name: &str) -> Result<(), String> {
+pub fn check_robot_name(name: &str) -> Result<(), BadRobotName> {
     if name.is_empty()
         || name
             .chars()
             .any(|c| matches!(c, '/' | '*' | '$' | '?' | '#' | ' ') || c.is_control())
     {
-        return Err(format!(
-            "--robot: \"{name}\" is not a valid name (one key-expression chunk: no '/', '*', '$', '?', '#' or spaces)"
-        ));
+        return Err(BadRobotName(name.to_owned()));
     }
     Ok(())
 }

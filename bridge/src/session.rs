@@ -2,7 +2,7 @@
 //! multicast scouting always off. A `--zenoh-config` file (JSON5, zenoh's own format) is the base for anything
 //! else zenoh supports; `--listen`/`--connect` override its endpoints.
 
-use anyhow::{anyhow, Context};
+use crate::error::NodeError;
 use std::path::PathBuf;
 use zenoh::Wait;
 
@@ -46,16 +46,16 @@ fn json_list(v: &[String]) -> String {
 }
 
 /// The zenoh configuration of a node.
-pub fn config(args: &CommonArgs, role: Role) -> anyhow::Result<zenoh::Config> {
+pub fn config(args: &CommonArgs, role: Role) -> Result<zenoh::Config, NodeError> {
     let from_file = args.zenoh_config.is_some();
     let mut c = match &args.zenoh_config {
         Some(p) => zenoh::Config::from_file(p)
-            .map_err(|e| anyhow!("--zenoh-config {}: {e}", p.display()))?,
+            .map_err(|e| NodeError::Argument(format!("--zenoh-config {}: {e}", p.display())))?,
         None => zenoh::Config::default(),
     };
     let set = |c: &mut zenoh::Config, key: &str, value: &str| {
         c.insert_json5(key, value)
-            .map_err(|e| anyhow!("zenoh configuration {key} = {value}: {e}"))
+            .map_err(|e| NodeError::Argument(format!("zenoh configuration {key} = {value}: {e}")))
     };
     set(&mut c, "scouting/multicast/enabled", "false")?;
     if !from_file {
@@ -97,13 +97,13 @@ pub fn config(args: &CommonArgs, role: Role) -> anyhow::Result<zenoh::Config> {
 }
 
 /// Opens the session (sync API: no application runtime).
-pub fn open(args: &CommonArgs, role: Role) -> anyhow::Result<zenoh::Session> {
-    crate::protocol::check_robot_name(&args.robot).map_err(|e| anyhow!(e))?;
+pub fn open(args: &CommonArgs, role: Role) -> Result<zenoh::Session, NodeError> {
+    crate::protocol::check_robot_name(&args.robot)
+        .map_err(|e| NodeError::Argument(e.to_string()))?;
     let c = config(args, role)?;
     zenoh::open(c)
         .wait()
-        .map_err(|e| anyhow!("{e}"))
-        .context("opening the zenoh session")
+        .map_err(NodeError::zenoh("opening the zenoh session"))
 }
 
 /// Closes the session explicitly (never from a destructor at process exit).

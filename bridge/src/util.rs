@@ -1,25 +1,8 @@
-//! Small shared pieces of the nodes: the SIGINT flag, wall-clock stamps, latency statistics, parsing.
+//! Small shared pieces of the nodes: wall-clock stamps, latency statistics over a bounded window, a rate
+//! limited log, interrupting a child process.
 
 use serde::Serialize;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, OnceLock};
 use std::time::{SystemTime, UNIX_EPOCH};
-use tspvc::model::{Vector7, NJ};
-
-static STOP: OnceLock<Arc<AtomicBool>> = OnceLock::new();
-
-/// The process's stop flag, set by SIGINT (and SIGTERM); the handler is installed on first use.
-pub fn stop_flag() -> Arc<AtomicBool> {
-    STOP.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        let f = flag.clone();
-        if let Err(e) = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst)) {
-            eprintln!("tspvc-bridge: cannot install the SIGINT handler: {e}");
-        }
-        flag
-    })
-    .clone()
-}
 
 /// Nanoseconds since the UNIX epoch.
 pub fn wall_ns() -> i64 {
@@ -32,7 +15,8 @@ pub fn wall_ns() -> i64 {
 /// Sends SIGINT to a child process (the nodes stop cleanly on it).
 pub fn interrupt(child: &std::process::Child) {
     if let Ok(pid) = libc::pid_t::try_from(child.id()) {
-        // SAFETY: kill(2) has no memory effects; a stale pid is at worst an error return.
+        // SAFETY: kill(2) takes two integers and touches no memory of ours; a stale pid is at worst an
+        // error return.
         unsafe {
             libc::kill(pid, libc::SIGINT);
         }
@@ -67,52 +51,43 @@ impl LatencyStats {
     }
 }
 
-/// Seven comma-separated finite numbers.
-pub fn parse_joints(text: &str, what: &str) -> Result<Vector7, String> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != NJ {
-        return Err(format!(
-            "{what}: expected {NJ} comma-separated numbers, got {} in \"{text}\"",
-            parts.len()
-        ));
-    }
-    let mut q = Vector7::zeros();
-    for (i, p) in parts.iter().enumerate() {
-        let v: f64 = p
-            .parse()
-            .map_err(|_| format!("{what}: \"{p}\" (joint {}) is not a number", i + 1))?;
-        if !v.is_finite() {
-            return Err(format!("{what}: joint {} is not finite ({v})", i + 1));
-        }
-        q[i] = v;
-    }
-    Ok(q)
+/// The last `capacity` samples of a per-tick quantity, kept without allocating after creation (a ring):
+/// statistics of a long run are those of its most recent window.
+#[derive(Clone, Debug)]
+pub struct Window {
+    buf: Vec<f64>,
+    next: usize,
+    total: u64,
 }
 
-/// Clamps τ to [τ_min, τ_max]; true when something was clipped.
-pub fn clamp_torque(tau: &mut Vector7, lim: &tspvc::model::Limits) -> bool {
-    let mut clipped = false;
-    for i in 0..NJ {
-        let c = tau[i].clamp(lim.tau_min[i], lim.tau_max[i]);
-        if c != tau[i] {
-            clipped = true;
-            tau[i] = c;
+impl Window {
+    /// Room for `capacity` samples (at least 1).
+    pub fn new(capacity: usize) -> Window {
+        Window {
+            buf: Vec::with_capacity(capacity.max(1)),
+            next: 0,
+            total: 0,
         }
     }
-    clipped
-}
 
-/// The joint names of a model (`joint<i>` where the model file names none).
-pub fn joint_names(m: &tspvc::model::Model) -> Vec<String> {
-    (0..NJ)
-        .map(|i| {
-            m.description
-                .joint
-                .get(i)
-                .and_then(|j| j.name.clone())
-                .unwrap_or_else(|| format!("joint{}", i + 1))
-        })
-        .collect()
+    pub fn push(&mut self, v: f64) {
+        self.total += 1;
+        if self.buf.len() < self.buf.capacity() {
+            self.buf.push(v);
+        } else {
+            self.buf[self.next] = v;
+            self.next = (self.next + 1) % self.buf.len();
+        }
+    }
+
+    /// Samples pushed in all.
+    pub fn total(&self) -> u64 {
+        self.total
+    }
+
+    pub fn stats(&self) -> LatencyStats {
+        LatencyStats::of(&self.buf)
+    }
 }
 
 /// Logs at most `limit` lines of one kind, then one line saying the rest is counted only.
@@ -126,15 +101,19 @@ impl RateLog {
         RateLog { left: limit }
     }
 
-    pub fn log(&mut self, node: &str, msg: &str) {
+    /// Logs the message `msg` builds unless the limit is reached (so a dropped message costs nothing).
+    pub fn log(&mut self, node: &str, msg: impl FnOnce() -> String) {
         match self.left {
             0 => {}
             1 => {
-                eprintln!("{node}: {msg} (further such messages are counted, not logged)");
+                eprintln!(
+                    "{node}: {} (further such messages are counted, not logged)",
+                    msg()
+                );
                 self.left = 0;
             }
             _ => {
-                eprintln!("{node}: {msg}");
+                eprintln!("{node}: {}", msg());
                 self.left -= 1;
             }
         }
@@ -157,14 +136,13 @@ mod tests {
     }
 
     #[test]
-    fn joints_parse_or_name_the_problem() {
-        assert!(parse_joints("0,1,2,3,4,5,6", "--q0").is_ok());
-        assert!(parse_joints("0,1", "--q0")
-            .unwrap_err()
-            .contains("expected 7"));
-        assert!(parse_joints("0,1,2,x,4,5,6", "--q0")
-            .unwrap_err()
-            .contains("joint 4"));
-        assert!(parse_joints("0,1,2,inf,4,5,6", "--q0").is_err());
+    fn a_window_keeps_the_most_recent_samples() {
+        let mut w = Window::new(3);
+        for v in 1..=5 {
+            w.push(v as f64);
+        }
+        assert_eq!(w.total(), 5);
+        let s = w.stats();
+        assert_eq!((s.n, s.max_us, s.mean_us), (3, 5.0, 4.0));
     }
 }

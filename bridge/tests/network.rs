@@ -8,14 +8,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tspvc::config::Nullspace;
-use tspvc::model::Model;
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
 use tspvc_bridge::msgs::JointState;
-use tspvc_sim::plant::PlantConfig;
-use tspvc_sim::run::{run, RunLimits, RunMetrics};
-use tspvc_sim::study::study_controller;
+use tspvc_controller::config::Nullspace;
+use tspvc_controller::model::Model;
+use tspvc_controller::paper;
+use tspvc_controller::plan::{Plan, PlanConfig};
+use tspvc_plant_sim::plant::PlantConfig;
+use tspvc_plant_sim::run::{run, RunLimits, RunMetrics};
 use zenoh::Wait;
 
 const BIN: &str = env!("CARGO_BIN_EXE_tspvc-bridge");
@@ -199,19 +198,11 @@ fn exact_number(text: &str, key: &str) -> f64 {
         .unwrap_or_else(|_| panic!("{key}: {tok} is not a number"))
 }
 
-/// The in-process reference: `tspvc_sim::run::run` of Controller 3 + PVC (k_γ 12), scenario 1.
-fn reference() -> (Arc<Plan>, tspvc_sim::run::RunOutcome) {
+/// The in-process reference: `tspvc_plant_sim::run::run` of Controller 3 + PVC (k_γ 12), scenario 1.
+fn reference() -> (Arc<Plan>, tspvc_plant_sim::run::RunOutcome) {
     let nominal = Model::panda();
-    let model = nominal.perturbed(1.05, 1.0).unwrap();
-    let plan = Arc::new(
-        Plan::new(
-            model,
-            PathDescription::paper_circle(),
-            PlanConfig::default(),
-        )
-        .unwrap(),
-    );
-    let cfg = study_controller(Nullspace::JointPath, true, Some(12.0));
+    let plan = Arc::new(paper::plan(&nominal, PlanConfig::default()).unwrap());
+    let cfg = paper::controller_config(Nullspace::JointPath, true, Some(12.0));
     let o = run(
         &plan,
         &nominal,
@@ -318,9 +309,9 @@ fn lockstep_run_is_bit_identical_to_the_in_process_run() {
             );
         }
         let phase = match r.command.diag.phase {
-            tspvc::controller::Phase::Settling => "settling",
-            tspvc::controller::Phase::Path => "path",
-            tspvc::controller::Phase::Done => "done",
+            tspvc_controller::controller::Phase::Settling => "settling",
+            tspvc_controller::controller::Phase::Path => "path",
+            tspvc_controller::controller::Phase::Done => "done",
         };
         assert_eq!(t.phase, phase, "phase at tick {k}");
     }
@@ -350,13 +341,13 @@ fn lockstep_run_is_bit_identical_to_the_in_process_run() {
     let text = c.stdout();
     let metrics_text = &text[text.find("\"metrics\"").unwrap()..];
     for (key, v) in [
-        ("t", want.t),
-        ("dp", want.dp),
+        ("T", want.t),
+        ("dP", want.dp),
         ("rmse_pos_mm", want.rmse_pos_mm),
         ("rmse_angle_rad", want.rmse_angle_rad),
         ("emax_pos_mm", want.emax_pos_mm),
         ("emax_angle_rad", want.emax_angle_rad),
-        ("max_torque_excess_nm", want.max_torque_excess_nm),
+        ("max_torque_excess_Nm", want.max_torque_excess_nm),
         ("min_gamma", want.min_gamma),
     ] {
         assert_eq!(

@@ -3,7 +3,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
-use tspvc::model::*;
+use tspvc_controller::model::*;
 
 fn states() -> Vec<(Vector7, Vector7, Vector7)> {
     let path = concat!(

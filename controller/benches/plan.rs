@@ -1,5 +1,5 @@
 //! Criterion benchmarks of offline planning on the paper's circle (notes §4.4–4.5): the Panda model with all
-//! lengths × 1.05, `PathDescription::paper_circle()`, `PlanConfig::default()` (201 IK samples, N = 1000,
+//! lengths × 1.05, `paper::circle()`, `PlanConfig::default()` (201 IK samples, N = 1000,
 //! collocation, torque limits only, rest to rest).
 //!
 //! - `circle_ik_topp`: the whole `Plan::new` (IK, the not-a-knot joint spline, the torque coefficients and
@@ -13,10 +13,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
-use tspvc::model::{Model, Vector7};
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
-use tspvc::topp::{self, ToppProblem};
+use tspvc_controller::model::{Model, Vector7};
+use tspvc_controller::paper;
+use tspvc_controller::path::PathDescription;
+use tspvc_controller::plan::{Plan, PlanConfig};
+use tspvc_controller::topp::{self, ToppProblem};
 
 fn controller_model() -> Model {
     Model::panda()
@@ -26,12 +27,8 @@ fn controller_model() -> Model {
 
 fn bench(c: &mut Criterion) {
     let cfg = PlanConfig::default();
-    let plan = Plan::new(
-        controller_model(),
-        PathDescription::paper_circle(),
-        cfg.clone(),
-    )
-    .expect("the paper's circle plans");
+    let plan = Plan::new(controller_model(), paper::circle(), cfg.clone())
+        .expect("the paper's circle plans");
     let n = cfg.grid_intervals;
     eprintln!(
         "plan: N = {n}, {} IK samples, {:?}, T_nom = {:.6} s",
@@ -69,7 +66,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             Plan::new(
                 controller_model(),
-                black_box(PathDescription::paper_circle()),
+                black_box(paper::circle()),
                 black_box(cfg.clone()),
             )
             .unwrap()

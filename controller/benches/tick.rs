@@ -4,11 +4,12 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use std::hint::black_box;
 use std::sync::Arc;
-use tspvc::config::{ControllerConfig, Nullspace};
-use tspvc::controller::{Controller, Measurement, Phase};
-use tspvc::model::*;
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
+use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::controller::{Controller, Measurement, Phase};
+use tspvc_controller::model::*;
+use tspvc_controller::paper;
+use tspvc_controller::path::PathDescription;
+use tspvc_controller::plan::{Plan, PlanConfig};
 
 fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
     Measurement::from_model(model, &mut Data::new(), q, dq)
@@ -53,15 +54,7 @@ fn mid_path(
 }
 
 fn bench(cr: &mut Criterion) {
-    let model = Model::panda().perturbed(1.05, 1.0).unwrap();
-    let plan = Arc::new(
-        Plan::new(
-            model,
-            PathDescription::paper_circle(),
-            PlanConfig::default(),
-        )
-        .unwrap(),
-    );
+    let plan = Arc::new(paper::plan(&Model::panda(), PlanConfig::default()).unwrap());
     let truth = Model::panda();
     let mut g = cr.benchmark_group("tick");
     // The default look-ahead, and C3 without it (the paper's PVC: bounds of the current tick only).

@@ -8,8 +8,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
-use tspvc::model::{Model, Vector7};
-use tspvc::topp::{solve, torque_coefficients, Scheme, ToppProblem};
+use tspvc_controller::model::{Model, Vector7};
+use tspvc_controller::topp::{solve, torque_coefficients, Scheme, ToppProblem};
 
 const N: usize = 1000;
 

@@ -31,34 +31,26 @@ impl Nullspace {
         }
     }
 
-    /// The paper's k_γ (Table I; Controller 2 uses 2200 in the mass-error scenario, Table II).
-    pub fn paper_k_gamma(self, mass_error: bool) -> f64 {
-        match (self, mass_error) {
-            (Nullspace::Equilibrium, _) => 3000.0,
-            (Nullspace::Damping, false) => 750.0,
-            (Nullspace::Damping, true) => 2200.0,
-            (Nullspace::JointPath, _) => 12.0,
-        }
-    }
-
-    /// The paper's (K_q, D_q): 100/20 for Controllers 1 and 3, D_q = 100 for Controller 2.
-    pub fn paper_gains(self) -> (f64, f64) {
-        match self {
-            Nullspace::Damping => (0.0, 100.0),
-            _ => (100.0, 20.0),
-        }
-    }
-}
-
-impl TryFrom<u8> for Nullspace {
-    type Error = String;
-    fn try_from(v: u8) -> Result<Self, String> {
+    /// Controller 1, 2 or 3 from its number (any integer type a caller has).
+    pub fn from_number(v: i64) -> Result<Self, UnknownController> {
         match v {
             1 => Ok(Nullspace::Equilibrium),
             2 => Ok(Nullspace::Damping),
             3 => Ok(Nullspace::JointPath),
-            other => Err(format!("unknown controller {other}: use 1, 2 or 3")),
+            other => Err(UnknownController(other)),
         }
+    }
+}
+
+/// A controller number other than 1, 2 or 3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("unknown controller {0}: use 1, 2 or 3")]
+pub struct UnknownController(pub i64);
+
+impl TryFrom<u8> for Nullspace {
+    type Error = UnknownController;
+    fn try_from(v: u8) -> Result<Self, UnknownController> {
+        Self::from_number(v as i64)
     }
 }
 
@@ -210,13 +202,15 @@ impl ControllerConfig {
     /// k_γ in force (the controller's default when unset, scenario without mass error).
     pub fn k_gamma(&self) -> f64 {
         self.k_gamma
-            .unwrap_or_else(|| self.controller.paper_k_gamma(false))
+            .unwrap_or_else(|| crate::paper::k_gamma(self.controller, false))
     }
     pub fn k_q(&self) -> f64 {
-        self.k_q.unwrap_or_else(|| self.controller.paper_gains().0)
+        self.k_q
+            .unwrap_or_else(|| crate::paper::nullspace_gains(self.controller).0)
     }
     pub fn d_q(&self) -> f64 {
-        self.d_q.unwrap_or_else(|| self.controller.paper_gains().1)
+        self.d_q
+            .unwrap_or_else(|| crate::paper::nullspace_gains(self.controller).1)
     }
 
     /// Parses a TOML text; unknown keys and bad values are errors naming the key.

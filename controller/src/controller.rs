@@ -4,11 +4,12 @@
 //! (notes §3.3). The tick allocates nothing and cannot panic on any input.
 
 use crate::config::{ConfigError, ControllerConfig, Feedforward, InfeasiblePolicy, Nullspace};
+use crate::geometry::quaternion_error;
 use crate::lookahead::{sddot_cap, LookaheadInput};
 use crate::model::{tick_terms, Data, Matrix6x7, Vector7, NJ};
 use crate::plan::Plan;
 use crate::topp::interval_with_skip;
-use nalgebra::{Matrix3, Matrix6, Matrix6x2, Rotation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Matrix6x2, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -227,17 +228,6 @@ pub struct Controller {
     q0: Vector7,
     state: PathState,
     last_tau: Vector7,
-}
-
-/// ε of the quaternion of R, with the sign of η chosen ≥ 0, and the angle 2·atan2(‖ε‖, |η|).
-fn quaternion_error(r: &Matrix3<f64>) -> (Vector3<f64>, f64) {
-    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
-    let (eta, mut eps) = (q.w, q.imag());
-    if eta < 0.0 {
-        eps = -eps;
-    }
-    let angle = 2.0 * eps.norm().atan2(eta.abs());
-    (eps, angle)
 }
 
 impl Controller {
@@ -515,9 +505,7 @@ impl Controller {
         }
         let tau = map.beta1 * sdd + map.beta2;
         diag.s_ddot = sdd;
-        diag.torque_excess = (0..NJ)
-            .map(|i| (tau[i] - lim.tau_max[i]).max(lim.tau_min[i] - tau[i]))
-            .fold(0.0, f64::max);
+        diag.torque_excess = lim.torque_excess(&tau);
         match st.phase {
             Phase::Settling => {
                 let ve = m

@@ -16,9 +16,6 @@ use crate::spline::CubicSpline;
 use nalgebra::{Matrix6, Vector6};
 use serde::{Deserialize, Serialize};
 
-/// The Robotics Toolbox's ready pose of the Panda, `qr`: the default seed at s = 0.
-pub const PANDA_QR: [f64; NJ] = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, std::f64::consts::FRAC_PI_4];
-
 /// How the redundant degree of freedom is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(tag = "type", rename_all = "snake_case")]

@@ -1,21 +1,20 @@
 //! Offline planning on the controller's (imperfect) model: the IK joint path q̂_d(s) of the desired pose
 //! path, and its time-optimal torque-limited parameterization ṡ_r(s), s̈_r(s) by TOPP-RA.
 
-use crate::ik::{IkConfig, IkError, JointPath, PANDA_QR};
+use crate::ik::{IkConfig, IkError, JointPath};
 use crate::lookahead::TorqueTable;
 use crate::model::{Model, Vector7, NJ};
 use crate::path::{PathDescription, PathError, PosePath};
 use crate::topp::{self, Profile, Scheme, ToppError, ToppProblem};
 use serde::{Deserialize, Serialize};
-use std::time::Instant;
 
 /// Settings of the planner.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlanConfig {
     pub ik: IkConfig,
-    /// IK seed at s = 0 (default: the Robotics Toolbox's ready pose `qr`).
-    pub seed: [f64; NJ],
+    /// IK seed at s = 0; the model's ready pose when absent.
+    pub seed: Option<[f64; NJ]>,
     /// Number of TOPP intervals N on the uniform grid s_i = i/N.
     pub grid_intervals: usize,
     pub scheme: Scheme,
@@ -36,7 +35,7 @@ impl Default for PlanConfig {
     fn default() -> Self {
         PlanConfig {
             ik: IkConfig::default(),
-            seed: PANDA_QR,
+            seed: None,
             grid_intervals: 1000,
             scheme: Scheme::Collocation,
             velocity_limits: false,
@@ -59,14 +58,20 @@ pub enum PlanError {
     Topp(#[from] ToppError),
     #[error("plan configuration: {0}")]
     Config(String),
+    #[error(transparent)]
+    Model(#[from] crate::model::ModelError),
 }
 
-/// Wall-clock times of the planning stages (s).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PlanTimings {
-    pub ik: f64,
-    pub coefficients: f64,
-    pub topp: f64,
+/// The stages of planning, in order, as [`Plan::new_observed`] reports them when each is done (a caller that
+/// wants timings takes the clock; the library has none).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlanStage {
+    /// Inverse kinematics and the joint spline q̂_d(s).
+    JointPath,
+    /// The torque coefficients a, b, c of the TOPP on its grid.
+    Coefficients,
+    /// TOPP-RA's backward and forward passes: the profile.
+    Topp,
 }
 
 /// A planned path: what the controller follows.
@@ -80,7 +85,6 @@ pub struct Plan {
     pub problem: ToppProblem,
     pub profile: Profile,
     pub config: PlanConfig,
-    pub timings: PlanTimings,
     /// max |s̈_r| over the profile: the scale of the PVC bound threshold (notes §2.2).
     pub sddot_scale: f64,
     /// The joint-torque coefficients per grid point, for the controller's look-ahead.
@@ -90,6 +94,16 @@ pub struct Plan {
 impl Plan {
     /// Plans `path` on `model`: IK from the seed, the joint spline, the torque coefficients and TOPP-RA.
     pub fn new(model: Model, path: PathDescription, cfg: PlanConfig) -> Result<Plan, PlanError> {
+        Self::new_observed(model, path, cfg, &mut |_| {})
+    }
+
+    /// [`Plan::new`], calling `done` at the end of each stage.
+    pub fn new_observed(
+        model: Model,
+        path: PathDescription,
+        cfg: PlanConfig,
+        done: &mut dyn FnMut(PlanStage),
+    ) -> Result<Plan, PlanError> {
         if cfg.grid_intervals < 2 {
             return Err(PlanError::Config(format!(
                 "grid_intervals must be at least 2, got {}",
@@ -103,14 +117,9 @@ impl Plan {
             )));
         }
         let pose_path = path.build("path")?;
-        let t0 = Instant::now();
-        let joint_path = JointPath::from_path(
-            &model,
-            pose_path.as_ref(),
-            &Vector7::from(cfg.seed),
-            &cfg.ik,
-        )?;
-        let t1 = Instant::now();
+        let seed = cfg.seed.map_or(model.ready, Vector7::from);
+        let joint_path = JointPath::from_path(&model, pose_path.as_ref(), &seed, &cfg.ik)?;
+        done(PlanStage::JointPath);
         let grid = ToppProblem::uniform_grid(cfg.grid_intervals);
         let pts: Vec<_> = grid.iter().map(|&s| joint_path.eval(s)).collect();
         let q: Vec<Vector7> = pts.iter().map(|p| p.q).collect();
@@ -128,9 +137,9 @@ impl Plan {
         if let Some(a) = cfg.acceleration_limits {
             problem.add_acceleration_limits(&dq, &ddq, &a)?;
         }
-        let t2 = Instant::now();
+        done(PlanStage::Coefficients);
         let profile = topp::solve(&problem)?;
-        let t3 = Instant::now();
+        done(PlanStage::Topp);
         let sddot_scale = profile
             .u
             .iter()
@@ -148,11 +157,6 @@ impl Plan {
             problem,
             profile,
             config: cfg,
-            timings: PlanTimings {
-                ik: (t1 - t0).as_secs_f64(),
-                coefficients: (t2 - t1).as_secs_f64(),
-                topp: (t3 - t2).as_secs_f64(),
-            },
             sddot_scale,
         })
     }

@@ -3,22 +3,16 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use std::sync::{Arc, OnceLock};
-use tspvc::config::*;
-use tspvc::controller::*;
-use tspvc::model::*;
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
+use tspvc_controller::config::*;
+use tspvc_controller::controller::*;
+use tspvc_controller::model::*;
+use tspvc_controller::paper;
+use tspvc_controller::path::PathDescription;
+use tspvc_controller::plan::{Plan, PlanConfig};
 
 fn plan_on(length_scale: f64) -> Arc<Plan> {
     let model = Model::panda().perturbed(length_scale, 1.0).unwrap();
-    Arc::new(
-        Plan::new(
-            model,
-            PathDescription::paper_circle(),
-            PlanConfig::default(),
-        )
-        .unwrap(),
-    )
+    Arc::new(Plan::new(model, paper::circle(), PlanConfig::default()).unwrap())
 }
 
 fn plan() -> Arc<Plan> {
@@ -344,7 +338,7 @@ fn bad_configurations_are_clear_errors() {
     assert_eq!(good.k_gamma(), 750.0);
     let e = Plan::new(
         Model::panda(),
-        PathDescription::paper_circle(),
+        paper::circle(),
         PlanConfig {
             torque_margin: 1.5,
             ..PlanConfig::default()
@@ -360,7 +354,7 @@ fn bad_configurations_are_clear_errors() {
         radius: 2.0,
         u: [1.0, 0.0, 0.0],
         v: [0.0, 1.0, 0.0],
-        orientation: tspvc::path::OrientationDescription::Rotations(vec![]),
+        orientation: tspvc_controller::path::OrientationDescription::Rotations(vec![]),
     };
     let e = Plan::new(model, far, PlanConfig::default())
         .unwrap_err()

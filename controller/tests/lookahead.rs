@@ -1,9 +1,9 @@
-//! The PVC look-ahead (`tspvc::lookahead`): the table lookup, the specialised projection against the
+//! The PVC look-ahead (`tspvc_controller::lookahead`): the table lookup, the specialised projection against the
 //! general one of the TOPP solver, and a closed loop that meets a dip of the maximum-velocity curve.
 
-use tspvc::lookahead::{sddot_cap, LookaheadInput, TorqueTable};
-use tspvc::model::NJ;
-use tspvc::topp::{interval, project_x, Row, ToppProblem};
+use tspvc_controller::lookahead::{sddot_cap, LookaheadInput, TorqueTable};
+use tspvc_controller::model::NJ;
+use tspvc_controller::topp::{interval, project_x, Row, ToppProblem};
 
 /// A table from coefficient functions f(s) → (a, b, c) per joint on `grid`.
 fn table(grid: Vec<f64>, f: impl Fn(f64) -> ([f64; NJ], [f64; NJ], [f64; NJ])) -> TorqueTable {

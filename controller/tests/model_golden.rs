@@ -2,7 +2,7 @@
 
 use nalgebra::DMatrix;
 use serde_json::Value;
-use tspvc::model::*;
+use tspvc_controller::model::*;
 
 const TOL: f64 = 1e-9;
 

@@ -1,6 +1,6 @@
 //! Properties of the model algorithms on random states, perturbations, and model-file checks.
 
-use tspvc::model::*;
+use tspvc_controller::model::*;
 
 /// A small deterministic generator (xorshift64*), so the tests need no RNG crate.
 struct Rng(u64);
@@ -219,7 +219,7 @@ fn model_file_errors_name_what_is_wrong_and_where() {
         s.replacen("mass = 4.970684", "mass = 4.970684\nmas = 1.0", 1)
     }));
     assert!(e.contains("mas"), "{e}");
-    let e = msg(Model::from_file("no/such/model.toml"));
+    let e = msg(tspvc_controller::files::read_model("no/such/model.toml"));
     assert!(e.contains("no/such/model.toml"), "{e}");
 }
 

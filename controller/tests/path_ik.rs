@@ -1,10 +1,11 @@
 //! Pose paths, the not-a-knot spline, and IK along the paper's circle.
 
 use nalgebra::{Matrix3, SVector, Vector3};
-use tspvc::ik::*;
-use tspvc::model::*;
-use tspvc::path::*;
-use tspvc::spline::CubicSpline;
+use tspvc_controller::ik::*;
+use tspvc_controller::model::*;
+use tspvc_controller::paper;
+use tspvc_controller::path::*;
+use tspvc_controller::spline::CubicSpline;
 
 fn vee(m: &Matrix3<f64>) -> Vector3<f64> {
     Vector3::new(m[(2, 1)], m[(0, 2)], m[(1, 0)])
@@ -38,7 +39,7 @@ fn check_derivatives(path: &dyn PosePath, tol: f64) {
 
 #[test]
 fn the_paper_circle_has_the_papers_geometry() {
-    let c = PathDescription::paper_circle().build("default").unwrap();
+    let c = paper::circle().build("default").unwrap();
     let two_pi = 2.0 * std::f64::consts::PI;
     for k in 0..=20 {
         let s = k as f64 / 20.0;
@@ -166,10 +167,10 @@ fn not_a_knot_spline_reproduces_cubics_and_is_c2() {
 
 #[test]
 fn ik_along_the_paper_circle_on_the_105_model_reproduces_the_path() {
-    let model = Model::panda().perturbed(1.05, 1.0).unwrap();
-    let path = PathDescription::paper_circle().build("default").unwrap();
+    let model = paper::controller_model(&Model::panda()).unwrap();
+    let path = paper::circle().build("default").unwrap();
     let cfg = IkConfig::default();
-    let jp = JointPath::from_path(&model, path.as_ref(), &Vector7::from(PANDA_QR), &cfg).unwrap();
+    let jp = JointPath::from_path(&model, path.as_ref(), &Model::panda().ready, &cfg).unwrap();
     let (s, q) = jp.samples();
     assert_eq!(s.len(), cfg.samples);
     let mut d = Data::new();
@@ -213,7 +214,7 @@ fn unreachable_poses_and_jumps_name_the_s() {
         samples: 51,
         ..IkConfig::default()
     };
-    let e = JointPath::from_path(&model, far.as_ref(), &Vector7::from(PANDA_QR), &cfg).unwrap_err();
+    let e = JointPath::from_path(&model, far.as_ref(), &Model::panda().ready, &cfg).unwrap_err();
     match e {
         // Near full stretch the elbow either cannot follow (unreachable, at a limit) or moves so fast that
         // neighbouring samples are far apart; the Panda reaches about 0.855 m from its shoulder.
@@ -233,14 +234,14 @@ fn unreachable_poses_and_jumps_name_the_s() {
         "{bad_seed}"
     );
     // Too coarse a sampling of the circle makes the joints jump more than allowed.
-    let circle = PathDescription::paper_circle().build("c").unwrap();
+    let circle = paper::circle().build("c").unwrap();
     let coarse = IkConfig {
         samples: 5,
         max_jump: 0.1,
         ..IkConfig::default()
     };
-    let e = JointPath::from_path(&model, circle.as_ref(), &Vector7::from(PANDA_QR), &coarse)
-        .unwrap_err();
+    let e =
+        JointPath::from_path(&model, circle.as_ref(), &Model::panda().ready, &coarse).unwrap_err();
     assert!(matches!(e, IkError::Jump { .. }), "{e}");
     assert!(
         e.to_string().contains("between s = 0.0000 and s = 0.2500"),

@@ -2,11 +2,11 @@
 
 use nalgebra::Vector3;
 use std::sync::Arc;
-use tspvc::config::*;
-use tspvc::controller::*;
-use tspvc::model::*;
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
+use tspvc_controller::config::*;
+use tspvc_controller::controller::*;
+use tspvc_controller::model::*;
+use tspvc_controller::paper;
+use tspvc_controller::plan::{Plan, PlanConfig};
 
 fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
     Measurement::from_model(model, &mut Data::new(), q, dq)
@@ -40,15 +40,7 @@ static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 #[test]
 fn the_tick_does_not_allocate() {
-    let model = Model::panda().perturbed(1.05, 1.0).unwrap();
-    let plan = Arc::new(
-        Plan::new(
-            model,
-            PathDescription::paper_circle(),
-            PlanConfig::default(),
-        )
-        .unwrap(),
-    );
+    let plan = Arc::new(paper::plan(&Model::panda(), PlanConfig::default()).unwrap());
     let truth = Model::panda();
     let _ = Vector3::<f64>::zeros();
     for controller in Nullspace::ALL {

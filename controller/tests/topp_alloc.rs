@@ -3,8 +3,8 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use tspvc::topp::toy::{CubicPath2, TwoLinkArm};
-use tspvc::topp::{interval, project_x, solve, u_range_at, Row, Scheme, ToppProblem};
+use tspvc_controller::topp::toy::{CubicPath2, TwoLinkArm};
+use tspvc_controller::topp::{interval, project_x, solve, u_range_at, Row, Scheme, ToppProblem};
 
 struct Counting;
 

@@ -1,7 +1,7 @@
 //! TOPP-RA on problems with a closed-form answer (notes §4.5, item 3) and the error reports of `solve`.
 
-use tspvc::topp::toy::double_integrator;
-use tspvc::topp::{solve, Scheme, ToppError, ToppProblem};
+use tspvc_controller::topp::toy::double_integrator;
+use tspvc_controller::topp::{solve, Scheme, ToppError, ToppProblem};
 
 const SCHEMES: [Scheme; 2] = [Scheme::Collocation, Scheme::Interpolation];
 

@@ -3,8 +3,8 @@
 //! T converges as N grows, reversal symmetry, infeasibility where the limits drop, velocity and acceleration
 //! limits; and the JSON dumps for the toppra cross-check.
 
-use tspvc::topp::toy::{double_integrator, CubicPath2, TwoLinkArm};
-use tspvc::topp::{dump, solve, Profile, Scheme, ToppError, ToppProblem};
+use tspvc_controller::topp::toy::{double_integrator, CubicPath2, TwoLinkArm};
+use tspvc_controller::topp::{dump, solve, Profile, Scheme, ToppError, ToppProblem};
 
 const SCHEMES: [Scheme; 2] = [Scheme::Collocation, Scheme::Interpolation];
 

@@ -1,9 +1,9 @@
-//! The exact small LPs of `tspvc::topp::lp` against brute force (notes §4.5, items 1–2): the 1-D interval
+//! The exact small LPs of `tspvc_controller::topp::lp` against brute force (notes §4.5, items 1–2): the 1-D interval
 //! against dense sampling, the Fourier–Motzkin projection and the u-range at fixed x against vertex
 //! enumeration.
 
-use tspvc::topp::lp::EPS_SKIP;
-use tspvc::topp::{interval, project_x, u_max_at, u_min_at, u_range_at, Row};
+use tspvc_controller::topp::lp::EPS_SKIP;
+use tspvc_controller::topp::{interval, project_x, u_max_at, u_min_at, u_range_at, Row};
 
 /// A small deterministic generator (xorshift64*).
 struct Rng(u64);

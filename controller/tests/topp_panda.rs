@@ -1,8 +1,8 @@
 //! TOPP on the Panda model (notes §4.1, §4.5 item 5): the three-RNEA coefficients reproduce inverse
 //! dynamics, and the solved profile keeps the RNEA torques and the joint speeds within the limits.
 
-use tspvc::model::{rnea, Data, Model, Vector7};
-use tspvc::topp::{solve, torque_coefficients, Scheme, ToppError, ToppProblem};
+use tspvc_controller::model::{rnea, Data, Model, Vector7};
+use tspvc_controller::topp::{solve, torque_coefficients, Scheme, ToppError, ToppProblem};
 
 /// q(s) = q_a + (q_b − q_a)s + w s(1 − s), inside the Panda limits.
 fn path(n: usize) -> (Vec<f64>, Vec<Vector7>, Vec<Vector7>, Vec<Vector7>) {

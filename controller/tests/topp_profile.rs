@@ -1,8 +1,8 @@
 //! The profile lookup of notes §2.4: the nominal profile is a fixed point, the cursor agrees with binary
 //! search, and out-of-range or NaN queries neither panic nor extrapolate.
 
-use tspvc::topp::toy::{double_integrator, CubicPath2, TwoLinkArm};
-use tspvc::topp::{solve, Profile, Scheme, ToppProblem};
+use tspvc_controller::topp::toy::{double_integrator, CubicPath2, TwoLinkArm};
+use tspvc_controller::topp::{solve, Profile, Scheme, ToppProblem};
 
 fn arm_profile(n: usize, scheme: Scheme) -> Profile {
     let p = TwoLinkArm::default()

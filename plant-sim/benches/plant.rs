@@ -2,8 +2,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
-use tspvc::model::{Model, Vector7};
-use tspvc_sim::plant::{Plant, PlantConfig};
+use tspvc_controller::model::{Model, Vector7};
+use tspvc_plant_sim::plant::{Plant, PlantConfig};
 
 fn bench(c: &mut Criterion) {
     let nominal = Model::panda();

@@ -3,8 +3,8 @@
 //! limit monitoring, and the measured TCP pose and twist from the true kinematics.
 
 use serde::{Deserialize, Serialize};
-use tspvc::controller::Measurement;
-use tspvc::model::{forward_dynamics, friction_torque, Data, Model, Vector7, NJ};
+use tspvc_controller::controller::Measurement;
+use tspvc_controller::model::{forward_dynamics, friction_torque, Data, Model, Vector7, NJ};
 
 /// Settings of the plant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -4,10 +4,11 @@ use crate::plant::{Plant, PlantConfig, PlantCounters, PlantError};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
-use tspvc::config::{ConfigError, ControllerConfig};
-use tspvc::controller::{Command, Controller, Measurement, Phase, StepStatus};
-use tspvc::model::{Limits, Model, Vector7, NJ};
-use tspvc::plan::Plan;
+use tspvc_controller::config::{ConfigError, ControllerConfig};
+use tspvc_controller::controller::{Command, Controller, Measurement, Phase, StepStatus};
+use tspvc_controller::geometry::angle_between;
+use tspvc_controller::model::{Limits, Model, Vector7, NJ};
+use tspvc_controller::plan::Plan;
 
 /// One tick as recorded: the controller's measurement, command and diagnostics, and the plant's truth.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -25,14 +26,18 @@ pub struct TickRecord {
     pub r_d: Matrix3<f64>,
 }
 
-/// The metrics of a run (the columns of Tables I and II, and ours).
+/// The metrics of a run (the columns of Tables I and II, and ours). This one record, with these key
+/// spellings (the paper's `T`, `dP`), is what every JSON file and report of the project writes: `study.json`,
+/// `tspvc run --json`, the bridge's controller report.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunMetrics {
     /// s reached 1 within the time limit.
     pub completed: bool,
     /// Path traversal time from the clock start to s = 1 (s); the time limit when not completed.
+    #[serde(rename = "T")]
     pub t: f64,
     /// (T − T_nom)/T_nom.
+    #[serde(rename = "dP")]
     pub dp: f64,
     pub rmse_pos_mm: f64,
     pub rmse_angle_rad: f64,
@@ -40,6 +45,7 @@ pub struct RunMetrics {
     pub emax_angle_rad: f64,
     /// Path ticks with a commanded torque beyond a limit.
     pub torque_violation_ticks: u64,
+    #[serde(rename = "max_torque_excess_Nm")]
     pub max_torque_excess_nm: f64,
     /// Path ticks with s̈_min > s̈_max.
     pub infeasible_ticks: u64,
@@ -93,14 +99,6 @@ impl Default for RunLimits {
     }
 }
 
-/// The angle 2·atan2(‖ε‖, |η|) of R_eᵀ R_d.
-pub fn angle_between(r_e: &Matrix3<f64>, r_d: &Matrix3<f64>) -> f64 {
-    let q = nalgebra::UnitQuaternion::from_rotation_matrix(
-        &nalgebra::Rotation3::from_matrix_unchecked(r_e.tr_mul(r_d)),
-    );
-    2.0 * q.imag().norm().atan2(q.w.abs())
-}
-
 /// Runs `ctrl` on `plan` against the plant `plant_cfg` of the nominal model, starting at rest at the planned
 /// start configuration. `record` keeps every tick.
 pub fn run(
@@ -128,12 +126,14 @@ pub fn run(
         if cmd.status != StepStatus::Ok {
             break;
         }
-        let tcp = m.tcp.unwrap_or(tspvc::controller::TcpMeasurement {
-            p: Vector3::zeros(),
-            r: Matrix3::identity(),
-            v: Vector3::zeros(),
-            w: Vector3::zeros(),
-        });
+        let tcp = m
+            .tcp
+            .unwrap_or(tspvc_controller::controller::TcpMeasurement {
+                p: Vector3::zeros(),
+                r: Matrix3::identity(),
+                v: Vector3::zeros(),
+                w: Vector3::zeros(),
+            });
         let r_d = plan.path.eval(cmd.diag.s).r;
         acc.push(&m, &tcp.p, &tcp.r, &cmd, &r_d);
         plant.step(&cmd.tau)?;
@@ -231,9 +231,7 @@ impl MetricsAccumulator {
                 self.sum_a2 += ea * ea;
                 self.emax_p = self.emax_p.max(ep);
                 self.emax_a = self.emax_a.max(ea);
-                let excess = (0..NJ)
-                    .map(|i| (cmd.tau[i] - lim.tau_max[i]).max(lim.tau_min[i] - cmd.tau[i]))
-                    .fold(0.0, f64::max);
+                let excess = lim.torque_excess(&cmd.tau);
                 if excess > 1e-9 {
                     self.viol_ticks += 1;
                 }

@@ -10,9 +10,9 @@ use crate::plant::PlantConfig;
 use crate::run::{run, RunError, RunLimits};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
-use tspvc::config::ControllerConfig;
-use tspvc::model::Model;
-use tspvc::plan::Plan;
+use tspvc_controller::config::ControllerConfig;
+use tspvc_controller::model::Model;
+use tspvc_controller::plan::Plan;
 
 /// The candidate grid on [0, 3000].
 pub const K_GAMMA_GRID: [f64; 37] = [

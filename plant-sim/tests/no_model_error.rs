@@ -1,32 +1,25 @@
 //! With no model error at all, Controller 3 + PVC tracks the circle closely (issue 4 acceptance).
 
 use std::sync::Arc;
-use tspvc::config::Nullspace;
-use tspvc::model::Model;
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
-use tspvc_sim::plant::PlantConfig;
-use tspvc_sim::run::{run, RunLimits};
-use tspvc_sim::study::study_controller;
-use tspvc_sim::tune::tune;
+use tspvc_controller::config::Nullspace;
+use tspvc_controller::model::Model;
+use tspvc_controller::paper;
+use tspvc_controller::plan::{Plan, PlanConfig};
+use tspvc_plant_sim::plant::PlantConfig;
+use tspvc_plant_sim::run::{run, RunLimits};
+use tspvc_plant_sim::tune::tune;
 
 #[test]
 fn controller_3_with_pvc_and_an_exact_model_tracks_within_a_millimetre() {
     let nominal = Model::panda();
-    let plan = Arc::new(
-        Plan::new(
-            nominal.clone(),
-            PathDescription::paper_circle(),
-            PlanConfig::default(),
-        )
-        .unwrap(),
-    );
+    let plan =
+        Arc::new(Plan::new(nominal.clone(), paper::circle(), PlanConfig::default()).unwrap());
     let plant = PlantConfig::default();
     // The paper's procedure picks k_gamma; with it the run has no violation and tracks within 1 mm.
     let t = tune(
         &plan,
         &nominal,
-        &study_controller(Nullspace::JointPath, true, None),
+        &paper::controller_config(Nullspace::JointPath, true, None),
         &plant,
         2,
     )
@@ -35,7 +28,7 @@ fn controller_3_with_pvc_and_an_exact_model_tracks_within_a_millimetre() {
     let r = run(
         &plan,
         &nominal,
-        &study_controller(Nullspace::JointPath, true, Some(k)),
+        &paper::controller_config(Nullspace::JointPath, true, Some(k)),
         &plant,
         &RunLimits::default(),
         false,
@@ -56,21 +49,13 @@ fn controller_3_with_pvc_and_an_exact_model_tracks_within_a_millimetre() {
 fn the_secant_feedforward_keeps_t_on_t_nom_where_the_pointwise_one_drifts() {
     // Without PVC, a 1 ms zero-order hold of s̈_r(s) lags the profile when a tick spans several TOPP cells;
     // the secant feedforward (the default) removes the drift.
-    use tspvc::config::{ControllerConfig, Feedforward};
+    use tspvc_controller::config::{ControllerConfig, Feedforward};
     let nominal = Model::panda();
-    let model = nominal.perturbed(1.05, 1.0).unwrap();
-    let plan = Arc::new(
-        Plan::new(
-            model,
-            PathDescription::paper_circle(),
-            PlanConfig::default(),
-        )
-        .unwrap(),
-    );
+    let plan = Arc::new(paper::plan(&nominal, PlanConfig::default()).unwrap());
     let t = |ff: Feedforward| {
         let cfg = ControllerConfig {
             feedforward: ff,
-            ..study_controller(Nullspace::JointPath, false, None)
+            ..paper::controller_config(Nullspace::JointPath, false, None)
         };
         let r = run(
             &plan,
@@ -100,7 +85,7 @@ fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_t
         let plan = Arc::new(
             Plan::new(
                 nominal.clone(),
-                PathDescription::paper_circle(),
+                paper::circle(),
                 PlanConfig {
                     torque_margin: margin,
                     ..PlanConfig::default()
@@ -111,7 +96,7 @@ fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_t
         let m = run(
             &plan,
             &nominal,
-            &study_controller(controller, true, Some(k_gamma)),
+            &paper::controller_config(controller, true, Some(k_gamma)),
             &PlantConfig::default(),
             &RunLimits::default(),
             false,

@@ -3,32 +3,21 @@
 //! floor at a fraction of the reference speed.
 
 use std::sync::{Arc, OnceLock};
-use tspvc::config::{ControllerConfig, Nullspace};
-use tspvc::model::Model;
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
-use tspvc_sim::plant::PlantConfig;
-use tspvc_sim::run::{run, RunLimits, RunMetrics};
-use tspvc_sim::study::study_controller;
+use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::model::Model;
+use tspvc_controller::paper;
+use tspvc_controller::plan::{Plan, PlanConfig};
+use tspvc_plant_sim::plant::PlantConfig;
+use tspvc_plant_sim::run::{run, RunLimits, RunMetrics};
 
 fn plan() -> Arc<Plan> {
     static P: OnceLock<Arc<Plan>> = OnceLock::new();
-    P.get_or_init(|| {
-        let model = Model::panda().perturbed(1.05, 1.0).unwrap();
-        Arc::new(
-            Plan::new(
-                model,
-                PathDescription::paper_circle(),
-                PlanConfig::default(),
-            )
-            .unwrap(),
-        )
-    })
-    .clone()
+    P.get_or_init(|| Arc::new(paper::plan(&Model::panda(), PlanConfig::default()).unwrap()))
+        .clone()
 }
 
 fn c3(k_gamma: f64, edit: impl Fn(&mut ControllerConfig)) -> RunMetrics {
-    let mut cfg = study_controller(Nullspace::JointPath, true, Some(k_gamma));
+    let mut cfg = paper::controller_config(Nullspace::JointPath, true, Some(k_gamma));
     edit(&mut cfg);
     let m = run(
         &plan(),

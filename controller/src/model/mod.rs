@@ -15,7 +15,6 @@ pub mod kinematics;
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 pub use dynamics::{
     crba, forward_dynamics, friction_torque, gravity, kinetic_energy, nonlinear_effects,
@@ -135,6 +134,10 @@ pub struct ModelDescription {
     pub tcp_offset: f64,
     /// Fixed transform from frame 7 to the flange.
     pub flange: DhRow,
+    /// The ready pose (rad, one per joint): the default IK seed at s = 0 and the default start of a plant;
+    /// the middle of the joint ranges when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ready: Option<Vec<f64>>,
     pub joint: Vec<JointDescription>,
 }
 
@@ -166,8 +169,31 @@ pub struct Limits {
     pub tau_max: Vector7,
 }
 
+impl Limits {
+    /// Clamps τ to [τ_min, τ_max] in place; true when something was clipped.
+    pub fn clamp_torque(&self, tau: &mut Vector7) -> bool {
+        let mut clipped = false;
+        for i in 0..NJ {
+            let c = tau[i].clamp(self.tau_min[i], self.tau_max[i]);
+            if c != tau[i] {
+                clipped = true;
+                tau[i] = c;
+            }
+        }
+        clipped
+    }
+
+    /// The largest amount by which a torque leaves its limit (N m; 0 when every torque is inside).
+    pub fn torque_excess(&self, tau: &Vector7) -> f64 {
+        (0..NJ)
+            .map(|i| (tau[i] - self.tau_max[i]).max(self.tau_min[i] - tau[i]))
+            .fold(0.0, f64::max)
+    }
+}
+
 /// A checked model with the derived constants the algorithms need. Build it with [`Model::from_description`],
-/// [`Model::from_file`] or [`Model::panda`]; perturb it with [`Model::perturbed`].
+/// [`Model::from_toml_str`] ([`crate::files::read_model`] for a file) or
+/// [`Model::panda`]; perturb it with [`Model::perturbed`].
 #[derive(Clone, Debug)]
 pub struct Model {
     pub name: String,
@@ -178,6 +204,8 @@ pub struct Model {
     pub gravity: Vector3<f64>,
     pub links: [Link; NJ],
     pub limits: Limits,
+    /// The ready pose: the model file's `ready`, or the middle of the joint ranges.
+    pub ready: Vector7,
     /// Friction per joint, when every joint has one.
     pub friction: Option<[FrictionEntries; NJ]>,
     /// Lower Cholesky factor L of each link's inertia about its CoM (I_c = L Lᵀ), for the CRBA.
@@ -199,17 +227,6 @@ impl Model {
         // The bundled file is checked by the test suite; a failure here is a build defect.
         Self::from_toml_str(PANDA_TOML, "<bundled panda.toml>")
             .expect("the bundled Panda model is valid")
-    }
-
-    /// Reads and checks a TOML model file.
-    pub fn from_file(path: impl AsRef<Path>) -> Result<Model, ModelError> {
-        let path = path.as_ref();
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_toml_str(&text, &file)
     }
 
     /// Parses and checks a TOML model description.
@@ -290,6 +307,10 @@ impl Model {
             tau_max: v(&|j| j.tau_max),
             tau_min: v(&|j| j.tau_min.unwrap_or(-j.tau_max)),
         };
+        let ready = match &desc.ready {
+            Some(r) if r.len() == NJ => Vector7::from_column_slice(r),
+            _ => (limits.q_min + limits.q_max) * 0.5,
+        };
         let friction = if j.iter().all(|j| j.friction.is_some()) {
             Some(std::array::from_fn(|i| {
                 j[i].friction.unwrap_or(FrictionEntries {
@@ -315,6 +336,7 @@ impl Model {
             gravity: Vector3::from(desc.gravity),
             links,
             limits,
+            ready,
             friction,
             inertia_sqrt,
             rot_x: rx,
@@ -331,6 +353,19 @@ impl Model {
     /// The joint positions at the middle of the joint range.
     pub fn q_mid(&self) -> Vector7 {
         (self.limits.q_min + self.limits.q_max) * 0.5
+    }
+
+    /// The joint names of the model file (`joint<i>` where it names none).
+    pub fn joint_names(&self) -> Vec<String> {
+        (0..NJ)
+            .map(|i| {
+                self.description
+                    .joint
+                    .get(i)
+                    .and_then(|j| j.name.clone())
+                    .unwrap_or_else(|| format!("joint{}", i + 1))
+            })
+            .collect()
     }
 
     /// Index and value of the first joint outside its position limits, if any.
@@ -531,6 +566,29 @@ fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelError> {
         if let Some(f) = j.friction {
             for (name, v) in [("phi1", f.phi1), ("phi2", f.phi2), ("phi3", f.phi3)] {
                 finite(at(&format!("friction.{name}")), v)?;
+            }
+        }
+    }
+    if let Some(r) = &desc.ready {
+        if r.len() != NJ {
+            return Err(err(
+                "ready".into(),
+                format!("expected {NJ} joint angles, found {}", r.len()),
+            ));
+        }
+        for (k, v) in r.iter().enumerate() {
+            finite(format!("ready[{k}]"), *v)?;
+            let j = &desc.joint[k];
+            if *v < j.q_min || *v > j.q_max {
+                return Err(err(
+                    format!("ready[{k}]"),
+                    format!(
+                        "joint {} at {v} is outside its limits [{}, {}]",
+                        k + 1,
+                        j.q_min,
+                        j.q_max
+                    ),
+                ));
             }
         }
     }

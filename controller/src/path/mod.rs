@@ -10,7 +10,7 @@ mod pose_spline;
 pub use orientation::{exp_so3, log_so3, skew, ElementaryRotation, OrientationDescription};
 pub use pose_spline::PoseSpline;
 
-use nalgebra::{Matrix3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -222,21 +222,6 @@ struct PathFile {
 }
 
 impl PathDescription {
-    /// The paper's circle with our reading of its orientation (the default path).
-    pub fn paper_circle() -> Self {
-        Self::default()
-    }
-
-    /// Reads a TOML file with a `[path]` table.
-    pub fn from_file(path: impl AsRef<std::path::Path>) -> Result<Self, PathError> {
-        let file = path.as_ref().display().to_string();
-        let text = std::fs::read_to_string(path.as_ref()).map_err(|source| PathError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_toml_str(&text, &file)
-    }
-
     /// Parses a TOML text with a `[path]` table.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, PathError> {
         let f: PathFile = toml::from_str(text).map_err(|e| PathError::Parse {
@@ -337,15 +322,4 @@ impl PathDescription {
             }
         }
     }
-}
-
-/// A unit quaternion (w, x, y, z) of a rotation matrix.
-pub fn quaternion_wxyz(r: &Matrix3<f64>) -> [f64; 4] {
-    let q = UnitQuaternion::from_matrix(r);
-    [q.w, q.i, q.j, q.k]
-}
-
-/// A rotation matrix from a unit axis and an angle.
-pub fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
-    *nalgebra::Rotation3::from_axis_angle(&Unit::new_normalize(*axis), angle).matrix()
 }

@@ -1,0 +1,174 @@
+//! Command implementations of the `tspvc` binary, the options they share and the one error type they return.
+//!
+//! The commands that plan (`plan`, `run`, `tune`) build a [`Setup`] the way every tool of the project does
+//! (`tspvc_controller::setup`): defaults, then the `--config` file, then the flags as overrides under the
+//! file's keys. A flag is checked here, so that its error names the flag; the setup then checks everything
+//! again, whichever layer a value came from.
+
+pub mod model_cmd;
+pub mod plan_cmd;
+pub mod run_cmd;
+pub mod study_cmd;
+pub mod tune_cmd;
+
+use crate::artifacts::ArtifactError;
+use crate::plots::PlotError;
+use crate::study::StudyError;
+use serde::de::DeserializeOwned;
+use tspvc_controller::config::{ConfigError, Nullspace};
+use tspvc_controller::files;
+use tspvc_controller::model::{Model, ModelError, Vector7};
+use tspvc_controller::paper::{Scenario, UnknownScenario};
+use tspvc_controller::path::PathError;
+use tspvc_controller::plan::PlanError;
+use tspvc_controller::setup::{
+    parse_joint_vector as parse_joints, Overrides, Setup, SetupError, SetupFile,
+};
+use tspvc_plant_sim::run::RunError;
+
+/// Why a command failed. [`CliError::exit_code`] gives the process's exit code: 2 for bad input (an
+/// argument, a file, a setting), 1 for a job that failed on good input (an unreachable path, an infeasible
+/// TOPP, a diverging plant, a file that cannot be written).
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// A bad command-line argument; the message names it.
+    #[error("{0}")]
+    Usage(String),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Path(#[from] PathError),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error(transparent)]
+    Study(#[from] StudyError),
+    #[error(transparent)]
+    Artifact(#[from] ArtifactError),
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error(transparent)]
+    Failed(#[from] anyhow::Error),
+}
+
+impl CliError {
+    /// 2: bad input; 1: the job failed.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Usage(_)
+            | CliError::Model(_)
+            | CliError::Path(_)
+            | CliError::Config(_)
+            | CliError::Setup(_) => 2,
+            CliError::Plan(PlanError::Path(_) | PlanError::Model(_) | PlanError::Config(_)) => 2,
+            CliError::Plan(_)
+            | CliError::Run(_)
+            | CliError::Study(_)
+            | CliError::Artifact(_)
+            | CliError::Plot(_)
+            | CliError::Failed(_) => 1,
+        }
+    }
+}
+
+impl From<UnknownScenario> for CliError {
+    fn from(e: UnknownScenario) -> Self {
+        CliError::Usage(format!("--scenario: {e}"))
+    }
+}
+
+/// A usage error naming the argument.
+pub fn usage(msg: impl Into<String>) -> CliError {
+    CliError::Usage(msg.into())
+}
+
+/// Parses `N1,...,N7` into a joint vector; errors name the argument and the offending value.
+pub fn parse_joint_vector(arg: &str, text: &str) -> Result<Vector7, CliError> {
+    parse_joints(text).map_err(|e| usage(format!("{arg}: {e}")))
+}
+
+/// Checks a finite positive scale factor.
+pub fn check_scale(arg: &str, v: f64) -> Result<f64, CliError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(usage(format!(
+            "{arg}: must be a finite positive number, got {v}"
+        )))
+    }
+}
+
+/// Checks a finite non-negative number.
+pub fn check_non_negative(arg: &str, v: f64) -> Result<f64, CliError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(usage(format!(
+            "{arg}: must be a finite non-negative number, got {v}"
+        )))
+    }
+}
+
+/// Loads the model file (or the bundled Panda) and applies the perturbation.
+pub fn load_model(
+    file: Option<&std::path::Path>,
+    length_scale: f64,
+    mass_scale: f64,
+) -> Result<Model, CliError> {
+    let length_scale = check_scale("--length-scale", length_scale)?;
+    let mass_scale = check_scale("--mass-scale", mass_scale)?;
+    Ok(files::read_model_or_panda(file)?.perturbed(length_scale, mass_scale)?)
+}
+
+/// Checks q against the joint limits: an error with `strict`, a warning on stderr otherwise.
+pub fn check_limits(model: &Model, arg: &str, q: &Vector7, strict: bool) -> Result<(), CliError> {
+    if let Some((i, v)) = model.first_outside_limits(q) {
+        let msg = format!(
+            "{arg}: joint {} = {v} is outside its limits [{}, {}]",
+            i + 1,
+            model.limits.q_min[i],
+            model.limits.q_max[i]
+        );
+        if strict {
+            return Err(usage(msg));
+        }
+        eprintln!("warning: {msg}");
+    }
+    Ok(())
+}
+
+/// The setup of a command: the `--config` file (when given) and the overrides the command's flags made,
+/// with a scenario's presets filled in where neither sets them.
+pub fn build_setup<P, R>(
+    config: Option<&std::path::Path>,
+    mut overrides: Overrides,
+    scenario: Option<u8>,
+    has_plant: bool,
+) -> Result<Setup<P, R>, CliError>
+where
+    P: DeserializeOwned + Default,
+    R: DeserializeOwned + Default,
+{
+    let file: Option<SetupFile> = match config {
+        Some(p) => Some(files::read_setup::<P, R>(p)?),
+        None => None,
+    };
+    if let Some(n) = scenario {
+        Scenario::by_number(n)?.fill(file.as_ref(), &mut overrides, has_plant);
+    }
+    Ok(Setup::build(file.as_ref(), &overrides)?)
+}
+
+/// `--controller N` as an override.
+pub fn set_controller(o: &mut Overrides, n: Option<u8>) -> Result<(), CliError> {
+    if let Some(n) = n {
+        let c = Nullspace::try_from(n).map_err(|e| usage(format!("--controller: {e}")))?;
+        o.set("controller.controller", c.number() as i64);
+    }
+    Ok(())
+}

@@ -1,0 +1,74 @@
+//! `tspvc study`: the paper's simulation study in one command.
+
+use crate::artifacts::{write_study_files, write_study_reports};
+use crate::study::{run_study, KGammaChoice, StudyOptions};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    /// Output folder for study.json, report.md, the MCAP files and the plots.
+    #[arg(long, default_value = "study-out")]
+    pub out: PathBuf,
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// k_gamma of the PVC runs: "tuned" (the paper's procedure on this simulator) or "paper" (Tables I-II).
+    #[arg(long, default_value = "tuned", value_parser = parse_choice)]
+    pub k_gamma: KGammaChoice,
+    /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC, bounds of the current tick only).
+    #[arg(long)]
+    pub lookahead: Option<usize>,
+    /// Skip the MCAP files and plots (study.json and report.md are still written).
+    #[arg(long)]
+    pub no_files: bool,
+    /// No progress on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
+    match s {
+        "tuned" => Ok(KGammaChoice::Tuned),
+        "paper" => Ok(KGammaChoice::Paper),
+        other => Err(format!("unknown choice \"{other}\" (use tuned or paper)")),
+    }
+}
+
+pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
+    let threads = a
+        .threads
+        .unwrap_or_else(tspvc_plant_sim::parallel::default_threads);
+    if threads == 0 {
+        return Err(super::usage("--threads: must be at least 1, got 0"));
+    }
+    let opts = StudyOptions {
+        threads,
+        k_gamma: a.k_gamma,
+        record: !a.no_files,
+        progress: !a.quiet,
+        ..StudyOptions::default()
+    };
+    let opts = StudyOptions {
+        lookahead_ticks: a.lookahead.unwrap_or(opts.lookahead_ticks),
+        ..opts
+    };
+    let mut result = run_study(&opts)?;
+    if !a.no_files {
+        if !a.quiet {
+            eprintln!("writing MCAP files and plots to {} ...", a.out.display());
+        }
+        let t0 = std::time::Instant::now();
+        write_study_files(&mut result, &a.out, threads)?;
+        result.json.timings.files = t0.elapsed().as_secs_f64();
+        result.json.timings.total += result.json.timings.files;
+    }
+    write_study_reports(&result, &a.out)?;
+    print!("{}", crate::report::terminal(&result.json));
+    println!(
+        "wrote {} and {}",
+        a.out.join("study.json").display(),
+        a.out.join("report.md").display()
+    );
+    Ok(())
+}

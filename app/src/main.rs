@@ -1,0 +1,71 @@
+//! `tspvc`: the command-line tool of the TS-PVC project.
+
+use clap::{Parser, Subcommand};
+use tspvc_app::cli::{self, CliError};
+
+#[derive(Parser)]
+#[command(
+    name = "tspvc",
+    version,
+    about = "Task-space path-velocity control for torque-limited redundant manipulators"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Evaluate the rigid-body model (pose, Jacobian, J̇q̇, B, g, n, τ) at one state.
+    Model(cli::model_cmd::ModelArgs),
+    /// Plan a path: IK joint path and time-optimal parameterization (TOPP-RA) on the controller's model.
+    Plan(cli::plan_cmd::PlanCmdArgs),
+    /// The paper's simulation study (Tables I-II, Figures 1-3): the main job.
+    Study(cli::study_cmd::StudyArgs),
+    /// One closed-loop run of the controller against the simulated Panda.
+    Run(Box<cli::run_cmd::RunArgs>),
+    /// The paper's tuning of k_gamma for one controller and scenario.
+    Tune(cli::tune_cmd::TuneArgs),
+}
+
+/// The error and its causes on one line, leaving out a cause whose text the message already holds.
+fn one_line(e: &CliError) -> String {
+    let mut msg = e.to_string();
+    let mut cause = std::error::Error::source(e);
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !msg.contains(&text) {
+            msg.push_str(": ");
+            msg.push_str(&text);
+        }
+        cause = c.source();
+    }
+    msg.replace('\n', " ")
+}
+
+fn main() -> std::process::ExitCode {
+    let args = match Cli::try_parse() {
+        Ok(a) => a,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            // One line, like every other usage error: clap's first line without its hint.
+            let text = e.to_string();
+            eprintln!("{}", text.lines().next().unwrap_or("error: bad arguments"));
+            return std::process::ExitCode::from(2);
+        }
+    };
+    let result = match &args.command {
+        Command::Model(a) => cli::model_cmd::run(a),
+        Command::Plan(a) => cli::plan_cmd::run(a),
+        Command::Study(a) => cli::study_cmd::run(a),
+        Command::Run(a) => cli::run_cmd::run_cmd(a),
+        Command::Tune(a) => cli::tune_cmd::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", one_line(&e));
+            std::process::ExitCode::from(e.exit_code())
+        }
+    }
+}

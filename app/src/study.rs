@@ -1,0 +1,483 @@
+//! The paper's simulation study (§VI): two scenarios × Controllers 1–3 × PVC off/on, the tuning of k_γ,
+//! the metrics of Tables I and II beside the published ones, and the paper's findings checked against the
+//! computed numbers.
+
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::time::Instant;
+use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::model::Model;
+use tspvc_controller::paper::{self, published_row, PaperRow, SCENARIOS};
+use tspvc_controller::plan::{Plan, PlanConfig, PlanError};
+use tspvc_plant_sim::parallel::parallel_map;
+use tspvc_plant_sim::plant::PlantConfig;
+use tspvc_plant_sim::run::{run, RunError, RunLimits, RunMetrics, RunOutcome};
+use tspvc_plant_sim::tune::{tune, TuneResult};
+
+/// Which k_γ the PVC runs use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum KGammaChoice {
+    /// The paper's procedure on our simulator: the smallest k_γ ≤ 3000 without torque violations (3000
+    /// when none is found).
+    #[default]
+    Tuned,
+    /// The values printed in Tables I and II.
+    Paper,
+}
+
+/// Options of the study.
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    pub threads: usize,
+    pub k_gamma: KGammaChoice,
+    pub plan: PlanConfig,
+    /// Keep every tick of every run (for MCAP files and plots).
+    pub record: bool,
+    /// Print progress on stderr.
+    pub progress: bool,
+    /// The PVC look-ahead of every PVC run and of the tuning (ours; 0: the paper's PVC).
+    pub lookahead_ticks: usize,
+}
+
+impl Default for StudyOptions {
+    fn default() -> Self {
+        StudyOptions {
+            threads: tspvc_plant_sim::parallel::default_threads(),
+            k_gamma: KGammaChoice::Tuned,
+            plan: PlanConfig::default(),
+            record: true,
+            progress: true,
+            lookahead_ticks: ControllerConfig::default().lookahead_ticks,
+        }
+    }
+}
+
+/// One run of the study as written to `study.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunJson {
+    pub controller: u8,
+    pub pvc: bool,
+    /// The k_γ used (null without PVC).
+    pub k_gamma: Option<f64>,
+    /// The tuned k_γ (null without PVC, or when no k_γ ≤ 3000 removes the violations).
+    pub k_gamma_tuned: Option<f64>,
+    pub k_gamma_paper: Option<f64>,
+    pub alpha: f64,
+    /// Null for Controller 2 (no stiffness).
+    #[serde(rename = "K_q")]
+    pub k_q: Option<f64>,
+    #[serde(rename = "D_q")]
+    pub d_q: f64,
+    /// The metrics, flattened into the run's object (`completed`, `T`, `dP`, `rmse_pos_mm`, ...).
+    #[serde(flatten)]
+    pub metrics: RunMetrics,
+    pub paper: Option<PaperRow>,
+    /// Files written for this run, relative to the output folder.
+    pub files: Vec<String>,
+}
+
+/// One scenario of `study.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScenarioJson {
+    pub name: String,
+    pub model_length_scale: f64,
+    pub plant_mass_scale: f64,
+    #[serde(rename = "T_nom")]
+    pub t_nom: f64,
+    #[serde(rename = "T_nom_paper")]
+    pub t_nom_paper: f64,
+    pub runs: Vec<RunJson>,
+    pub files: Vec<String>,
+}
+
+/// One of the paper's findings, checked on our numbers.
+#[derive(Clone, Debug, Serialize)]
+pub struct Finding {
+    pub claim: String,
+    pub reproduced: bool,
+    /// The numbers the verdict rests on.
+    pub evidence: String,
+}
+
+/// Wall-clock times of the study's stages (s).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct StudyTimings {
+    pub planning: f64,
+    pub tuning: f64,
+    pub runs: f64,
+    pub files: f64,
+    pub total: f64,
+}
+
+/// `study.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct StudyJson {
+    pub scenarios: Vec<ScenarioJson>,
+    pub findings: Vec<Finding>,
+    pub k_gamma_choice: KGammaChoice,
+    /// The PVC look-ahead in ticks (ours; 0 = the paper's PVC).
+    pub lookahead_ticks: usize,
+    pub threads: usize,
+    pub timings: StudyTimings,
+}
+
+/// A study failure.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error("study: {0}")]
+    Io(String),
+}
+
+/// The study's numbers and the recorded runs (scenario-major, then C1..C3 without PVC, then with PVC).
+pub struct StudyResult {
+    pub json: StudyJson,
+    pub plan: Arc<Plan>,
+    pub outcomes: Vec<Vec<RunOutcome>>,
+}
+
+fn say(opts: &StudyOptions, msg: &str) {
+    if opts.progress {
+        eprintln!("{msg}");
+    }
+}
+
+/// Plans the paper's circle on the +5 % model and runs the whole study.
+pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
+    let t_start = Instant::now();
+    let study_controller = |c: Nullspace, pvc: bool, k: Option<f64>| ControllerConfig {
+        lookahead_ticks: opts.lookahead_ticks,
+        ..paper::controller_config(c, pvc, k)
+    };
+    let nominal = Model::panda();
+    say(
+        opts,
+        "planning the paper's circle on the controller model (lengths x 1.05) ...",
+    );
+    let model = paper::controller_model(&nominal).map_err(PlanError::from)?;
+    let (plan, timings) = crate::timing::timed_plan(|done| {
+        Plan::new_observed(model, paper::circle(), opts.plan.clone(), done)
+    });
+    let plan = Arc::new(plan?);
+    let t_plan = t_start.elapsed().as_secs_f64();
+    say(
+        opts,
+        &format!(
+            "  T_nom = {:.4} s (paper {} s); IK {:.2} ms, coefficients {:.2} ms, TOPP {:.2} ms",
+            plan.t_nom(),
+            paper::T_NOM,
+            timings.ik * 1e3,
+            timings.coefficients * 1e3,
+            timings.topp * 1e3
+        ),
+    );
+
+    // Tuning of k_γ per scenario and controller (PVC runs).
+    let t_tune0 = Instant::now();
+    let mut tuned: Vec<[Option<TuneResult>; 3]> = vec![[None, None, None], [None, None, None]];
+    if opts.k_gamma == KGammaChoice::Tuned {
+        say(
+            opts,
+            "tuning k_gamma (smallest value in [0, 3000] without torque violations) ...",
+        );
+        let jobs: Vec<(usize, Nullspace)> = (0..SCENARIOS.len())
+            .flat_map(|s| Nullspace::ALL.into_iter().map(move |c| (s, c)))
+            .collect();
+        // The candidates of one tuning run in parallel already; tune the six problems one after another.
+        for (si, c) in jobs {
+            let sc = &SCENARIOS[si];
+            let plant = PlantConfig {
+                mass_scale: sc.plant_mass_scale,
+                ..PlantConfig::default()
+            };
+            let r = tune(
+                &plan,
+                &nominal,
+                &study_controller(c, true, None),
+                &plant,
+                opts.threads,
+            )?;
+            say(
+                opts,
+                &format!(
+                    "  {} / {c}: k_gamma = {} (paper {})",
+                    sc.name,
+                    r.k_gamma
+                        .map_or("none <= 3000".into(), |k| format!("{k:.1}")),
+                    SCENARIOS[si].k_gamma(c)
+                ),
+            );
+            tuned[si][c.number() as usize - 1] = Some(r);
+        }
+    }
+    let t_tune = t_tune0.elapsed().as_secs_f64();
+
+    // The twelve runs.
+    let t_runs0 = Instant::now();
+    let mut jobs = Vec::new();
+    for (si, _) in SCENARIOS.iter().enumerate() {
+        for pvc in [false, true] {
+            for c in Nullspace::ALL {
+                let tuned_k = tuned[si][c.number() as usize - 1]
+                    .as_ref()
+                    .and_then(|t| t.k_gamma);
+                let k = match opts.k_gamma {
+                    KGammaChoice::Tuned => tuned_k.unwrap_or(3000.0),
+                    KGammaChoice::Paper => SCENARIOS[si].k_gamma(c),
+                };
+                jobs.push((si, c, pvc, k, tuned_k));
+            }
+        }
+    }
+    say(
+        opts,
+        &format!(
+            "running {} closed-loop runs on {} threads ...",
+            jobs.len(),
+            opts.threads
+        ),
+    );
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let total = jobs.len();
+    let results = parallel_map(&jobs, opts.threads, |&(si, c, pvc, k, _)| {
+        let sc = &SCENARIOS[si];
+        let plant = PlantConfig {
+            mass_scale: sc.plant_mass_scale,
+            ..PlantConfig::default()
+        };
+        let r = run(
+            &plan,
+            &nominal,
+            &study_controller(c, pvc, Some(k)),
+            &plant,
+            &RunLimits::default(),
+            opts.record,
+        );
+        let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if let Ok(o) = &r {
+            say(
+                opts,
+                &format!(
+                    "  [{n}/{total}] {} / {c}{}: T = {:.3} s, RMSE {:.2} mm, violations {}",
+                    sc.name,
+                    if pvc { " + PVC" } else { "" },
+                    o.metrics.t,
+                    o.metrics.rmse_pos_mm,
+                    o.metrics.torque_violation_ticks
+                ),
+            );
+        }
+        r
+    });
+    let t_runs = t_runs0.elapsed().as_secs_f64();
+    let mut outcomes: Vec<Vec<RunOutcome>> = vec![Vec::new(), Vec::new()];
+    let mut scenarios: Vec<ScenarioJson> = SCENARIOS
+        .iter()
+        .map(|sc| ScenarioJson {
+            name: sc.name.into(),
+            model_length_scale: sc.model_length_scale,
+            plant_mass_scale: sc.plant_mass_scale,
+            t_nom: plan.t_nom(),
+            t_nom_paper: paper::T_NOM,
+            runs: Vec::new(),
+            files: Vec::new(),
+        })
+        .collect();
+    for ((si, c, pvc, k, tuned_k), r) in jobs.into_iter().zip(results) {
+        let o = r?;
+        let cfg = study_controller(c, pvc, Some(k));
+        scenarios[si]
+            .runs
+            .push(run_json(&o.metrics, &cfg, si, tuned_k));
+        outcomes[si].push(o);
+    }
+    let findings = findings(&scenarios, opts.k_gamma);
+    Ok(StudyResult {
+        json: StudyJson {
+            scenarios,
+            findings,
+            k_gamma_choice: opts.k_gamma,
+            lookahead_ticks: opts.lookahead_ticks,
+            threads: opts.threads,
+            timings: StudyTimings {
+                planning: t_plan,
+                tuning: t_tune,
+                runs: t_runs,
+                files: 0.0,
+                total: t_start.elapsed().as_secs_f64(),
+            },
+        },
+        plan,
+        outcomes,
+    })
+}
+
+fn run_json(
+    m: &RunMetrics,
+    cfg: &ControllerConfig,
+    scenario: usize,
+    tuned: Option<f64>,
+) -> RunJson {
+    let c = cfg.controller;
+    RunJson {
+        controller: c.number(),
+        pvc: cfg.pvc,
+        k_gamma: cfg.pvc.then(|| cfg.k_gamma()),
+        k_gamma_tuned: if cfg.pvc { tuned } else { None },
+        k_gamma_paper: cfg.pvc.then(|| SCENARIOS[scenario].k_gamma(c)),
+        alpha: cfg.alpha,
+        k_q: (c != Nullspace::Damping).then(|| cfg.k_q()),
+        d_q: cfg.d_q(),
+        metrics: m.clone(),
+        paper: published_row(&SCENARIOS[scenario], c.number(), cfg.pvc),
+        files: Vec::new(),
+    }
+}
+
+fn find(sc: &ScenarioJson, controller: u8, pvc: bool) -> &RunJson {
+    sc.runs
+        .iter()
+        .find(|r| r.controller == controller && r.pvc == pvc)
+        .expect("every controller ran with and without PVC")
+}
+
+/// The paper's findings (§VI), each decided from the computed numbers.
+pub fn findings(sc: &[ScenarioJson], choice: KGammaChoice) -> Vec<Finding> {
+    let mut out = Vec::new();
+    let both = |f: &dyn Fn(&ScenarioJson) -> (bool, String)| {
+        let (a, ea) = f(&sc[0]);
+        let (b, eb) = f(&sc[1]);
+        (a && b, format!("scenario 1: {ea}; scenario 2: {eb}"))
+    };
+    let (ok, ev) = both(&|s| {
+        let mut ok = true;
+        let mut ev = Vec::new();
+        for c in [2u8, 3] {
+            let (off, on) = (find(s, c, false), find(s, c, true));
+            ok &= off.metrics.torque_violation_ticks > 0 && on.metrics.torque_violation_ticks == 0;
+            ev.push(format!(
+                "C{c} violation ticks {} without PVC, {} with",
+                off.metrics.torque_violation_ticks, on.metrics.torque_violation_ticks
+            ));
+        }
+        (ok, ev.join(", "))
+    });
+    out.push(Finding {
+        claim: "PVC removes the torque violations of Controllers 2 and 3".into(),
+        reproduced: ok,
+        evidence: ev,
+    });
+    let (ok, ev) = both(&|s| {
+        let mut ok = true;
+        let mut ev = Vec::new();
+        for c in [2u8, 3] {
+            let (off, on) = (find(s, c, false), find(s, c, true));
+            ok &= on.metrics.rmse_pos_mm < off.metrics.rmse_pos_mm
+                && on.metrics.emax_pos_mm < off.metrics.emax_pos_mm;
+            ev.push(format!(
+                "C{c} RMSE {:.2} -> {:.2} mm, e_max {:.2} -> {:.2} mm",
+                off.metrics.rmse_pos_mm,
+                on.metrics.rmse_pos_mm,
+                off.metrics.emax_pos_mm,
+                on.metrics.emax_pos_mm
+            ));
+        }
+        (ok, ev.join(", "))
+    });
+    out.push(Finding {
+        claim: "PVC lowers the position errors of Controllers 2 and 3".into(),
+        reproduced: ok,
+        evidence: ev,
+    });
+    let (ok, ev) = if choice == KGammaChoice::Paper {
+        (
+            false,
+            "not evaluated: the runs use the paper's k_gamma (--k-gamma paper); tuning decides this".to_string(),
+        )
+    } else {
+        both(&|s| {
+            let k = |c: u8| find(s, c, true).k_gamma_tuned.unwrap_or(f64::INFINITY);
+            let ok = k(3) < k(1) && k(3) < k(2);
+            let fmt = |v: f64| {
+                if v.is_finite() {
+                    format!("{v:.1}")
+                } else {
+                    "none".into()
+                }
+            };
+            (
+                ok,
+                format!(
+                    "tuned k_gamma C1 {}, C2 {}, C3 {}",
+                    fmt(k(1)),
+                    fmt(k(2)),
+                    fmt(k(3))
+                ),
+            )
+        })
+    };
+    out.push(Finding {
+        claim: "Controller 3 + PVC needs the smallest k_gamma".into(),
+        reproduced: ok,
+        evidence: ev,
+    });
+    let (ok, ev) = both(&|s| {
+        let d = |c: u8| find(s, c, true).metrics.dp;
+        let ok = d(3) < d(1) && d(3) < d(2);
+        (
+            ok,
+            format!(
+                "dP C1 {:.1}%, C2 {:.1}%, C3 {:.1}%",
+                d(1) * 100.0,
+                d(2) * 100.0,
+                d(3) * 100.0
+            ),
+        )
+    });
+    out.push(Finding {
+        claim: "Controller 3 + PVC has the smallest dP".into(),
+        reproduced: ok,
+        evidence: ev,
+    });
+    let (ok, ev) = both(&|s| {
+        let r = find(s, 1, true);
+        (
+            r.metrics.torque_violation_ticks > 0,
+            format!(
+                "C1 + PVC (k_gamma {}) violation ticks {}, max excess {:.1} N m",
+                r.k_gamma.unwrap_or(f64::NAN),
+                r.metrics.torque_violation_ticks,
+                r.metrics.max_torque_excess_nm
+            ),
+        )
+    });
+    out.push(Finding {
+        claim: "Controller 1 + PVC still violates the torque limits".into(),
+        reproduced: ok,
+        evidence: ev,
+    });
+    let mut ok = true;
+    let mut ev = Vec::new();
+    for c in [2u8, 3] {
+        let (a, b) = (
+            find(&sc[0], c, true).metrics.dp,
+            find(&sc[1], c, true).metrics.dp,
+        );
+        ok &= b > a;
+        ev.push(format!(
+            "C{c} + PVC dP {:.1}% -> {:.1}%",
+            a * 100.0,
+            b * 100.0
+        ));
+    }
+    out.push(Finding {
+        claim: "The mass error increases dP (Controllers 2 and 3 with PVC)".into(),
+        reproduced: ok,
+        evidence: ev.join(", "),
+    });
+    out
+}

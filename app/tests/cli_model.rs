@@ -1,0 +1,199 @@
+//! `tspvc model`: JSON output against the library, and every bad input's error and exit code.
+
+use std::process::Command;
+use tspvc_controller::model::*;
+
+fn tspvc(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tspvc"))
+        .args(args)
+        .output()
+        .expect("run tspvc");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn nums(v: &serde_json::Value) -> Vec<f64> {
+    match v {
+        serde_json::Value::Array(a) => a.iter().flat_map(nums).collect(),
+        x => vec![x.as_f64().expect("number")],
+    }
+}
+
+#[test]
+fn json_output_has_exactly_the_keys_and_matches_the_library() {
+    let q = "0.1,-0.3,0.2,-2.2,0.1,2.0,0.7";
+    let dq = "0.3,0.2,-0.4,0.5,-0.1,0.2,0.6";
+    let ddq = "1,-2,0.5,1.5,-1,2,0.3";
+    let (code, out, err) = tspvc(&[
+        "model",
+        "--q",
+        q,
+        "--dq",
+        dq,
+        "--ddq",
+        ddq,
+        "--length-scale",
+        "1.05",
+        "--mass-scale",
+        "1.1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("one JSON object");
+    let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    keys.sort();
+    assert_eq!(
+        keys,
+        [
+            "gravity",
+            "jacobian",
+            "jdot_qdot",
+            "mass_matrix",
+            "nonlinear",
+            "tau",
+            "tcp_pose"
+        ]
+    );
+    assert_eq!(v["tcp_pose"].as_array().unwrap().len(), 4);
+    assert_eq!(v["jacobian"].as_array().unwrap().len(), 6);
+    assert_eq!(v["jacobian"][0].as_array().unwrap().len(), 7);
+
+    let p = |s: &str| Vector7::from_iterator(s.split(',').map(|x| x.parse::<f64>().unwrap()));
+    let (q, qd, qdd) = (p(q), p(dq), p(ddq));
+    let m = Model::panda().perturbed(1.05, 1.1).unwrap();
+    let mut d = Data::new();
+    let close = |key: &str, ours: Vec<f64>| {
+        let theirs = nums(&v[key]);
+        assert_eq!(ours.len(), theirs.len(), "{key}");
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert!((a - b).abs() < 1e-12, "{key}: {a} vs {b}");
+        }
+    };
+    let rm = |m: &dyn Fn(usize, usize) -> f64, r: usize, c: usize| -> Vec<f64> {
+        (0..r)
+            .flat_map(|i| (0..c).map(move |j| (i, j)))
+            .map(|(i, j)| m(i, j))
+            .collect()
+    };
+    let t = forward_kinematics(&m, &mut d, &q).to_homogeneous();
+    close("tcp_pose", rm(&|i, j| t[(i, j)], 4, 4));
+    let j = tcp_jacobian(&m, &mut d, &q);
+    close("jacobian", rm(&|i, k| j[(i, k)], 6, 7));
+    close(
+        "jdot_qdot",
+        tcp_jdot_qdot(&m, &mut d, &q, &qd).as_slice().to_vec(),
+    );
+    let b = crba(&m, &mut d, &q);
+    close("mass_matrix", rm(&|i, k| b[(i, k)], 7, 7));
+    close("gravity", gravity(&m, &mut d, &q).as_slice().to_vec());
+    close(
+        "nonlinear",
+        nonlinear_effects(&m, &mut d, &q, &qd).as_slice().to_vec(),
+    );
+    close("tau", rnea(&m, &mut d, &q, &qd, &qdd).as_slice().to_vec());
+}
+
+#[test]
+fn text_output_shows_every_quantity() {
+    let (code, out, _) = tspvc(&["model", "--q", "0,-0.3,0,-2.2,0,2.0,0.785"]);
+    assert_eq!(code, 0);
+    for title in [
+        "TCP pose",
+        "Jacobian",
+        "J̇q̇",
+        "mass matrix",
+        "gravity",
+        "nonlinear",
+        "tau",
+    ] {
+        assert!(out.contains(title), "missing {title} in\n{out}");
+    }
+}
+
+#[test]
+fn bad_inputs_give_one_line_errors_and_exit_code_2() {
+    let good = "0,-0.3,0,-2.2,0,2.0,0.785";
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["model", "--q", "0,1,2"],
+            "--q: expected 7 comma-separated numbers (one per joint), got 3",
+        ),
+        (
+            &["model", "--q", "0,x,0,-2,0,2,0"],
+            "--q: value 2 (joint 2) is not a number: \"x\"",
+        ),
+        (
+            &["model", "--q", "0,NaN,0,-2,0,2,0"],
+            "--q: value 2 (joint 2) must be finite",
+        ),
+        (
+            &["model", "--q", good, "--dq", "1,2,3,4,5,6,7,8"],
+            "--dq: expected 7 comma-separated numbers",
+        ),
+        (
+            &["model", "--q", good, "--ddq", "1,2,3,inf,5,6,7"],
+            "--ddq: value 4 (joint 4) must be finite",
+        ),
+        (
+            &["model", "--q", "0,0,0,0,0,0,0", "--strict"],
+            "--q: joint 4 = 0 is outside its limits [-3.0718, -0.0698]",
+        ),
+        (
+            &["model", "--q", good, "--length-scale", "-1"],
+            "--length-scale: must be a finite positive number, got -1",
+        ),
+        (
+            &["model", "--q", good, "--mass-scale", "0"],
+            "--mass-scale: must be a finite positive number, got 0",
+        ),
+        (
+            &["model", "--q", good, "--model", "no/such/file.toml"],
+            "cannot read model file no/such/file.toml",
+        ),
+    ];
+    for (args, expected) in cases {
+        let (code, out, err) = tspvc(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(out.is_empty(), "{args:?} printed {out}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
+        assert!(
+            err.starts_with("error: ") && err.contains(expected),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+#[test]
+fn outside_limits_without_strict_is_a_warning() {
+    let (code, out, err) = tspvc(&["model", "--q", "0,0,0,0,0,0,0", "--json"]);
+    assert_eq!(code, 0);
+    assert!(
+        err.starts_with("warning: --q: joint 4 = 0 is outside its limits"),
+        "{err}"
+    );
+    serde_json::from_str::<serde_json::Value>(&out).unwrap();
+}
+
+#[test]
+fn bad_model_file_is_reported_with_its_field() {
+    let dir = std::env::temp_dir().join(format!("tspvc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bad.toml");
+    std::fs::write(&f, PANDA_TOML.replacen("mass = 0.646926", "mass = 0.0", 1)).unwrap();
+    let (code, _, err) = tspvc(&[
+        "model",
+        "--q",
+        "0,-0.3,0,-2.2,0,2.0,0.785",
+        "--model",
+        f.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("joint 2 (panda_joint2).mass: must be positive, got 0"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,0 +1,203 @@
+//! The controller node's options, and the setup and plan they describe (the project's setup layer: the
+//! `--config` file, then the options as overrides under the file's keys).
+
+use crate::error::NodeError;
+use crate::session::CommonArgs;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::Arc;
+use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::files;
+use tspvc_controller::paper::Scenario;
+use tspvc_controller::plan::Plan;
+use tspvc_controller::setup::{NoTable, Overrides, Setup, SetupFile};
+use tspvc_fmi_host::law::{FmuLaw, ParamValue};
+
+/// Where the controller takes the TCP pose and twist from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TcpSource {
+    /// The measured TCP: tcp_pose and tcp_twist of the same stamp as joint_states (the study's setting).
+    Measured,
+    /// The controller's own model from q, q̇ (`measured_pose = false`); only joint_states is needed.
+    Model,
+}
+
+/// The controller node's options.
+#[derive(Clone, Debug, clap::Args)]
+pub struct ControllerArgs {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Lockstep plant (default): every state must answer the previous command; a gap is out of sequence.
+    #[arg(long, conflicts_with = "realtime")]
+    pub lockstep: bool,
+    /// Realtime plant: step on the newest state; skipped states are counted.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Setup file (TOML: [model], [path], [plan], [controller], as `tspvc run --config`); the options
+    /// below override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Nullspace design: 1 (equilibrium), 2 (damping), 3 (joint path) [controller.controller; default 3].
+    #[arg(long)]
+    pub controller: Option<u8>,
+    /// Path-velocity control on (true) or off (false) [controller.pvc; default true].
+    #[arg(long)]
+    pub pvc: Option<bool>,
+    /// k_γ [controller.k_gamma]; the paper's value of the controller and scenario when absent.
+    #[arg(long)]
+    pub k_gamma: Option<f64>,
+    /// The paper's scenario (1 or 2): picks the paper's k_γ where nothing sets it; the plant's masses are the
+    /// plant's option.
+    #[arg(long)]
+    pub scenario: Option<u8>,
+    /// Lengths of the controller's model x this [model.length_scale; default 1.05, the paper's].
+    #[arg(long)]
+    pub model_length_scale: Option<f64>,
+    /// TCP source: measured (tcp_pose + tcp_twist) or model (from q, q̇ with the controller's model)
+    /// [controller.measured_pose; default measured].
+    #[arg(long, value_enum)]
+    pub tcp: Option<TcpSource>,
+    /// Ticks after s = 1 before stopping.
+    #[arg(long, default_value_t = 100)]
+    pub tail_ticks: u64,
+    /// Give up when the path is not done within this many T_nom.
+    #[arg(long, default_value_t = 5.0)]
+    pub time_factor: f64,
+    /// Run this long (s of state time after the path controller starts) instead of the stop rule.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Stop commanding when no new state arrives for this long (ms).
+    #[arg(long, default_value_t = 200.0)]
+    pub state_timeout_ms: f64,
+    /// Give up when no plant answers for this long (s).
+    #[arg(long, default_value_t = 60.0)]
+    pub startup_timeout: f64,
+    /// Print the report (run metrics and counters) as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Write every tick (stamp, q, q̇, reported effort, commanded and sent torque) as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub ticks_out: Option<PathBuf>,
+    /// Record the path run as MCAP with the study's tick channels (tspvc-record's recorder).
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Host this FMI 2.0 Co-Simulation FMU (.fmu file or unpacked folder) as the path controller instead of
+    /// the built-in one; its variables are mapped to the topics by name (q[1..7], dq, p_e, quat_e, v_e,
+    /// w_e in; tau[1..7] and the diagnostics out), the setup sets its parameters of the same name.
+    #[arg(long, value_name = "FILE")]
+    pub fmu: Option<PathBuf>,
+}
+
+/// The setup, the plan and the controller configuration of the options.
+pub struct Settings {
+    pub setup: Setup,
+    pub plan: Arc<Plan>,
+}
+
+impl Settings {
+    pub fn cfg(&self) -> &ControllerConfig {
+        &self.setup.controller
+    }
+
+    pub fn tcp(&self) -> TcpSource {
+        if self.setup.controller.measured_pose {
+            TcpSource::Measured
+        } else {
+            TcpSource::Model
+        }
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, NodeError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(NodeError::Argument(format!(
+            "{name}: must be a positive number, got {v}"
+        )))
+    }
+}
+
+impl ControllerArgs {
+    /// The overrides of the options.
+    fn overrides(&self) -> Result<Overrides, NodeError> {
+        let mut o = Overrides::new();
+        if let Some(n) = self.controller {
+            let c = Nullspace::try_from(n)
+                .map_err(|e| NodeError::Argument(format!("--controller: {e}")))?;
+            o.set("controller.controller", c.number() as i64);
+        }
+        if let Some(v) = self.pvc {
+            o.set("controller.pvc", v);
+        }
+        if let Some(v) = self.k_gamma {
+            o.set("controller.k_gamma", v);
+        }
+        if let Some(v) = self.model_length_scale {
+            o.set("model.length_scale", positive("--model-length-scale", v)?);
+        }
+        if let Some(t) = self.tcp {
+            o.set("controller.measured_pose", t == TcpSource::Measured);
+        }
+        Ok(o)
+    }
+
+    /// Checks the options, builds the setup and plans it.
+    pub fn settings(&self) -> Result<Settings, NodeError> {
+        for (name, v) in [
+            ("--state-timeout-ms", self.state_timeout_ms),
+            ("--startup-timeout", self.startup_timeout),
+            ("--time-factor", self.time_factor),
+        ] {
+            positive(name, v)?;
+        }
+        let mut o = self.overrides()?;
+        let file: Option<SetupFile> = match &self.config {
+            Some(p) => Some(files::read_setup::<NoTable, NoTable>(p)?),
+            None => None,
+        };
+        let n = self.scenario.unwrap_or(1);
+        let scenario =
+            Scenario::by_number(n).map_err(|e| NodeError::Argument(format!("--scenario: {e}")))?;
+        scenario.fill(file.as_ref(), &mut o, false);
+        let setup: Setup = Setup::build(file.as_ref(), &o)?;
+        let nominal = files::read_model_or_panda(setup.model.file.as_deref())
+            .map_err(|e| NodeError::Argument(e.to_string()))?;
+        let plan = Arc::new(setup.plan(&nominal)?);
+        Ok(Settings { setup, plan })
+    }
+}
+
+/// The parameters the setup gives an FMU (set where it has them by name).
+pub fn fmu_params(s: &Settings) -> Vec<(&'static str, ParamValue)> {
+    let cfg = s.cfg();
+    vec![
+        (
+            "controller",
+            ParamValue::Integer(cfg.controller.number() as i64),
+        ),
+        ("pvc", ParamValue::Boolean(cfg.pvc)),
+        ("k_gamma", ParamValue::Real(cfg.k_gamma())),
+        (
+            "model_length_scale",
+            ParamValue::Real(s.setup.model.length_scale),
+        ),
+        ("measured_pose", ParamValue::Boolean(cfg.measured_pose)),
+        ("dt", ParamValue::Real(cfg.dt)),
+    ]
+}
+
+/// Loads `--fmu FILE` (instantiated, parameters set, initialised).
+pub fn load_fmu(a: &ControllerArgs, s: &Settings) -> Result<Option<FmuLaw>, NodeError> {
+    let Some(p) = &a.fmu else {
+        return Ok(None);
+    };
+    let cfg = s.cfg();
+    FmuLaw::load(p, &fmu_params(s), cfg.dt, cfg.measured_pose)
+        .map(Some)
+        .map_err(|source| NodeError::Fmu {
+            path: p.display().to_string(),
+            source,
+        })
+}

@@ -1,0 +1,140 @@
+//! The per-tick work of both nodes allocates nothing: the plant node's command check, step and state
+//! encoding, and the controller node's input assembly, control law, clamp and command and diagnostics
+//! encoding, in a closed loop of the paper's circle (its own test binary: the counting allocator sees every
+//! thread). What is outside: zenoh's put, which takes an owned copy of each payload, and the MCAP writer
+//! thread of `--record`.
+
+use std::cell::Cell;
+use std::sync::Arc;
+use tspvc_bridge::nodes::controller::control::{PathOptions, PathTick};
+use tspvc_bridge::nodes::controller::inputs::{Inbox, Inputs};
+use tspvc_bridge::nodes::controller::outputs::Encoder;
+use tspvc_bridge::nodes::plant::core::{Mode, PlantCore};
+use tspvc_controller::controller::Controller;
+use tspvc_controller::model::{Data, Model};
+use tspvc_controller::paper;
+use tspvc_controller::plan::PlanConfig;
+use tspvc_plant_sim::plant::{Plant, PlantConfig};
+use tspvc_plant_sim::run::{MetricsAccumulator, RunLimits};
+
+mod alloc_count {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    pub struct Counting;
+    pub static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+    // SAFETY: forwards to the system allocator; counting is a relaxed atomic add.
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+            // SAFETY: the caller's layout contract is passed on unchanged.
+            unsafe { System.alloc(l) }
+        }
+        unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+            // SAFETY: `p` was allocated by `System.alloc` with `l` (above).
+            unsafe { System.dealloc(p, l) }
+        }
+    }
+    pub fn now() -> usize {
+        ALLOCS.load(Ordering::Relaxed)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
+
+/// Runs `f` and adds the allocations it made to `total`.
+fn counted<T>(total: &Cell<usize>, f: impl FnOnce() -> T) -> T {
+    let before = alloc_count::now();
+    let r = f();
+    total.set(total.get() + alloc_count::now() - before);
+    r
+}
+
+#[test]
+fn the_ticks_of_both_nodes_do_not_allocate() {
+    let nominal = Model::panda();
+    let plan = Arc::new(paper::plan(&nominal, PlanConfig::default()).unwrap());
+    let cfg = paper::controller_config(
+        tspvc_controller::config::Nullspace::JointPath,
+        true,
+        Some(12.0),
+    );
+    let plant = Plant::new(&nominal, PlantConfig::default(), plan.q_start()).unwrap();
+    let mut core = PlantCore::new(plant, nominal.clone(), Mode::Lockstep, 5.0);
+    let names = nominal.joint_names();
+    let mut inputs = Inputs::new(names.clone(), true);
+    let law = Box::new(Controller::new(plan.clone(), cfg.clone()).unwrap());
+    let acc = MetricsAccumulator::new(
+        plan.model.limits,
+        RunLimits::default(),
+        plan.t_nom(),
+        cfg.dt,
+        cfg.settle_max_time,
+    );
+    let opts = PathOptions {
+        recorder: None,
+        lines: None,
+        duration: None,
+        dt: cfg.dt,
+    };
+    let mut path = PathTick::new(law, plan.clone(), acc, Encoder::new(names), opts);
+    let (plant_allocs, controller_allocs) = (Cell::new(0), Cell::new(0));
+    let mut data = Data::new();
+    let mut ticks = 0;
+    let mut finished = false;
+    // The first tick warms up what is made lazily (the controller's start offset, stdout's buffer).
+    for k in 0..4000 {
+        // The transport: the plant's state as the controller node receives it (owned copies, as zenoh
+        // delivers them).
+        let state = core.state();
+        let msgs = [
+            Inbox::Joint(state.joint_states.to_vec()),
+            Inbox::Pose(
+                state.tcp_pose.to_vec(),
+                Some(state.tcp_pose_attachment.to_vec()),
+            ),
+            Inbox::Twist(state.tcp_twist.to_vec()),
+        ];
+        core.published();
+        let c = if k == 0 {
+            &Cell::new(0)
+        } else {
+            &controller_allocs
+        };
+        let sample = counted(c, || {
+            for m in &msgs {
+                inputs.take(m);
+            }
+            inputs.complete(&plan.model, &mut data)
+        })
+        .expect("a complete state each tick");
+        inputs.last = Some(sample.stamp);
+        let out = counted(c, || path.tick(&sample)).expect("the tick succeeds");
+        let command = path.enc.encoded().0.to_vec();
+        let p = if k == 0 { &Cell::new(0) } else { &plant_allocs };
+        let (_, tau, age) = counted(p, || core.accept_command(&command)).expect("accepted");
+        assert_eq!(age, 0);
+        counted(p, || core.step(&tau)).unwrap();
+        ticks += 1;
+        if out.finished {
+            finished = true;
+            break;
+        }
+    }
+    assert!(finished, "the path ended within {ticks} ticks");
+    assert_eq!(inputs.c.malformed, 0);
+    assert_eq!(core.c.commands, ticks);
+    let (metrics, _, _) = path.finish();
+    assert!(metrics.completed, "{metrics:?}");
+    assert!(metrics.rmse_pos_mm < 5.0, "{metrics:?}");
+    assert_eq!(
+        controller_allocs.get(),
+        0,
+        "the controller node's tick allocated over {ticks} ticks"
+    );
+    assert_eq!(
+        plant_allocs.get(),
+        0,
+        "the plant node's tick allocated over {ticks} ticks"
+    );
+}

@@ -1,0 +1,58 @@
+//! The library's only file system access: reading a model file, a path file or a setup file. Everything else
+//! in the crate is maths on values; callers that have no files (an FMU with its resources, a test) use the
+//! `from_toml_str` functions these wrap.
+
+use crate::model::{Model, ModelError};
+use crate::path::{PathDescription, PathError};
+use crate::setup::{SetupError, SetupFile};
+use serde::de::DeserializeOwned;
+use std::path::Path;
+
+/// Reads and checks a TOML model file.
+pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
+    let path = path.as_ref();
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    Model::from_toml_str(&text, &file)
+}
+
+/// The nominal robot of a setup: the model file when given, else the bundled Panda.
+pub fn read_model_or_panda(file: Option<&Path>) -> Result<Model, ModelError> {
+    match file {
+        Some(f) => read_model(f),
+        None => Ok(Model::panda()),
+    }
+}
+
+/// Reads a TOML file with a `[path]` table.
+pub fn read_path(path: impl AsRef<Path>) -> Result<PathDescription, PathError> {
+    let file = path.as_ref().display().to_string();
+    let text = std::fs::read_to_string(path.as_ref()).map_err(|source| PathError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    PathDescription::from_toml_str(&text, &file)
+}
+
+/// Reads and checks a setup file as the setup of `Setup<P, R>`; a relative `[model] file` in it is relative
+/// to the file's folder.
+pub fn read_setup<P, R>(path: impl AsRef<Path>) -> Result<SetupFile, SetupError>
+where
+    P: DeserializeOwned + Default,
+    R: DeserializeOwned + Default,
+{
+    let path = path.as_ref();
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| SetupError::File {
+        origin: origin.clone(),
+        message: format!("cannot read it: {e}"),
+    })?;
+    SetupFile::parse::<P, R>(
+        &text,
+        &origin,
+        Some(path.parent().unwrap_or(Path::new("."))),
+    )
+}

@@ -1,0 +1,260 @@
+//! The paper's simulation study as data, in one place: its scenarios, the controller's model, the circle, the
+//! gains and k_γ of Tables I and II, the controller configuration of a study run, and the published numbers
+//! the study prints beside ours.
+//!
+//! Source: Z. Jia, Y. Karayiannidis, B. Olofsson, "A Study of Task-Space Path-Velocity Control for
+//! Torque-Limited Redundant Manipulators under Uncertainties", Lund University, 2025, §VI, Table I (5 %
+//! link-length error) and Table II (5 % length and 10 % mass error); T_nom = 0.586 s. Every CLI command, the
+//! FMUs, the bridge, the tests and the benches take these presets from here.
+
+use crate::config::{ControllerConfig, Nullspace};
+use crate::model::{Model, ModelError};
+use crate::path::PathDescription;
+use crate::plan::{Plan, PlanConfig, PlanError};
+use crate::setup::{Overrides, SetupFile};
+use serde::Serialize;
+
+/// The lengths of the controller's model: every length of the nominal model × 1.05 (both scenarios).
+pub const MODEL_LENGTH_SCALE: f64 = 1.05;
+
+/// The paper's T_nom of the circle on the +5 % length model (s).
+pub const T_NOM: f64 = 0.586;
+
+/// A scenario of §VI.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Scenario {
+    /// 1 (Table I) or 2 (Table II).
+    pub number: u8,
+    pub name: &'static str,
+    /// File-name friendly key.
+    pub key: &'static str,
+    /// The controller's model: every length × this.
+    pub model_length_scale: f64,
+    /// The plant: every mass and inertia × this.
+    pub plant_mass_scale: f64,
+}
+
+/// Scenario 1 (Table I) and scenario 2 (Table II).
+pub const SCENARIOS: [Scenario; 2] = [
+    Scenario {
+        number: 1,
+        name: "length error 5%",
+        key: "s1_length",
+        model_length_scale: MODEL_LENGTH_SCALE,
+        plant_mass_scale: 1.0,
+    },
+    Scenario {
+        number: 2,
+        name: "length error 5%, mass error 10%",
+        key: "s2_length_mass",
+        model_length_scale: MODEL_LENGTH_SCALE,
+        plant_mass_scale: 1.1,
+    },
+];
+
+/// An unknown scenario number.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("unknown scenario {0} (use 1 or 2)")]
+pub struct UnknownScenario(pub u8);
+
+impl Scenario {
+    /// Scenario 1 or 2.
+    pub fn by_number(n: u8) -> Result<&'static Scenario, UnknownScenario> {
+        SCENARIOS
+            .iter()
+            .find(|s| s.number == n)
+            .ok_or(UnknownScenario(n))
+    }
+
+    /// The plant has the mass error (scenario 2).
+    pub fn mass_error(&self) -> bool {
+        self.plant_mass_scale != 1.0
+    }
+
+    /// The paper's k_γ of a controller in this scenario.
+    pub fn k_gamma(&self, controller: Nullspace) -> f64 {
+        k_gamma(controller, self.mass_error())
+    }
+
+    /// Fills what the scenario fixes where neither the setup file nor the overrides set it: k_γ of the
+    /// controller in force and, for a tool with a plant, the plant's mass scale (`plant.mass_scale`).
+    pub fn fill(&self, file: Option<&SetupFile>, overrides: &mut Overrides, plant: bool) {
+        let given =
+            |o: &Overrides, k: &str| o.get(k).is_some() || file.is_some_and(|f| f.get(k).is_some());
+        if plant && !given(overrides, "plant.mass_scale") {
+            overrides.set("plant.mass_scale", self.plant_mass_scale);
+        }
+        if !given(overrides, "controller.k_gamma") {
+            let number = overrides
+                .get("controller.controller")
+                .or_else(|| file.and_then(|f| f.get("controller.controller")))
+                .and_then(toml::Value::as_integer);
+            let c = number
+                .and_then(|n| Nullspace::from_number(n).ok())
+                .unwrap_or(ControllerConfig::default().controller);
+            overrides.set("controller.k_gamma", self.k_gamma(c));
+        }
+    }
+}
+
+/// The paper's k_γ (Table I; Controller 2 uses 2200 in the mass-error scenario, Table II).
+pub fn k_gamma(controller: Nullspace, mass_error: bool) -> f64 {
+    match (controller, mass_error) {
+        (Nullspace::Equilibrium, _) => 3000.0,
+        (Nullspace::Damping, false) => 750.0,
+        (Nullspace::Damping, true) => 2200.0,
+        (Nullspace::JointPath, _) => 12.0,
+    }
+}
+
+/// The paper's nullspace gains (K_q, D_q): 100/20 for Controllers 1 and 3, D_q = 100 for Controller 2.
+pub fn nullspace_gains(controller: Nullspace) -> (f64, f64) {
+    match controller {
+        Nullspace::Damping => (0.0, 100.0),
+        _ => (100.0, 20.0),
+    }
+}
+
+/// The controller configuration of a study run: the paper's parameters (Tables I–II) for `controller`, PVC
+/// on or off, and k_γ (ignored without PVC; the scenario-1 value when None).
+pub fn controller_config(
+    controller: Nullspace,
+    pvc: bool,
+    k_gamma: Option<f64>,
+) -> ControllerConfig {
+    let (k_q, d_q) = nullspace_gains(controller);
+    ControllerConfig {
+        controller,
+        pvc,
+        k_gamma: if pvc { k_gamma } else { None },
+        k_q: Some(k_q),
+        d_q: Some(d_q),
+        ..ControllerConfig::default()
+    }
+}
+
+/// The paper's circle (§VI) with our reading of its orientation, rot(x, π)·rot(x, π/4): centre
+/// (0.384, 0, 0.413) m, radius 0.2 m, in the base x–y plane (docs/equations.md §2.2).
+pub fn circle() -> PathDescription {
+    PathDescription::default()
+}
+
+/// The controller's model of both scenarios: `nominal` with every length × 1.05.
+pub fn controller_model(nominal: &Model) -> Result<Model, ModelError> {
+    nominal.perturbed(MODEL_LENGTH_SCALE, 1.0)
+}
+
+/// The study's plan: the circle on the controller's model of `nominal`, from its ready pose, with `cfg`.
+pub fn plan(nominal: &Model, cfg: PlanConfig) -> Result<Plan, PlanError> {
+    Plan::new(controller_model(nominal)?, circle(), cfg)
+}
+
+/// One row of Table I or II.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PaperRow {
+    pub rmse_pos_mm: f64,
+    pub rmse_angle_rad: f64,
+    pub emax_pos_mm: f64,
+    pub emax_angle_rad: f64,
+    pub t: f64,
+    /// ΔP as a fraction, as printed (Table II prints 0 for Controller 3 with T = 0.559).
+    pub dp: f64,
+    pub k_gamma: Option<f64>,
+    pub k_q: Option<f64>,
+    pub d_q: f64,
+}
+
+const fn row(v: [f64; 6], k_gamma: Option<f64>, k_q: Option<f64>, d_q: f64) -> PaperRow {
+    PaperRow {
+        rmse_pos_mm: v[0],
+        rmse_angle_rad: v[1],
+        emax_pos_mm: v[2],
+        emax_angle_rad: v[3],
+        t: v[4],
+        dp: v[5],
+        k_gamma,
+        k_q,
+        d_q,
+    }
+}
+
+/// Table I: rows C1, C2, C3 without PVC, then with PVC.
+const TABLE_I: [PaperRow; 6] = [
+    row(
+        [11.792, 0.078, 37.852, 0.210, 0.586, 0.0],
+        None,
+        Some(100.0),
+        20.0,
+    ),
+    row([1.136, 0.024, 3.349, 0.074, 0.586, 0.0], None, None, 100.0),
+    row(
+        [30.468, 0.393, 69.540, 0.882, 0.586, 0.0],
+        None,
+        Some(100.0),
+        20.0,
+    ),
+    row(
+        [24.686, 0.260, 70.016, 0.579, 0.767, 0.309],
+        Some(3000.0),
+        Some(100.0),
+        20.0,
+    ),
+    row(
+        [0.562, 0.003, 0.871, 0.006, 0.642, 0.096],
+        Some(750.0),
+        None,
+        100.0,
+    ),
+    row(
+        [0.598, 0.004, 0.995, 0.007, 0.625, 0.067],
+        Some(12.0),
+        Some(100.0),
+        20.0,
+    ),
+];
+
+/// Table II, same order.
+const TABLE_II: [PaperRow; 6] = [
+    row(
+        [8.732, 0.100, 23.757, 0.236, 0.586, 0.0],
+        None,
+        Some(100.0),
+        20.0,
+    ),
+    row([2.504, 0.067, 7.696, 0.193, 0.586, 0.0], None, None, 100.0),
+    row(
+        [22.373, 0.317, 54.840, 0.748, 0.559, 0.0],
+        None,
+        Some(100.0),
+        20.0,
+    ),
+    row(
+        [26.252, 0.283, 72.520, 0.620, 0.779, 0.329],
+        Some(3000.0),
+        Some(100.0),
+        20.0,
+    ),
+    row(
+        [0.648, 0.004, 0.996, 0.006, 0.674, 0.150],
+        Some(2200.0),
+        None,
+        100.0,
+    ),
+    row(
+        [0.677, 0.004, 1.073, 0.007, 0.669, 0.142],
+        Some(12.0),
+        Some(100.0),
+        20.0,
+    ),
+];
+
+/// The published row of `scenario` (Table I or II), controller 1..3, with or without PVC.
+pub fn published_row(scenario: &Scenario, controller: u8, pvc: bool) -> Option<PaperRow> {
+    let table = match scenario.number {
+        1 => &TABLE_I,
+        2 => &TABLE_II,
+        _ => return None,
+    };
+    let c = (controller as usize).checked_sub(1).filter(|&c| c < 3)?;
+    Some(table[c + if pvc { 3 } else { 0 }])
+}

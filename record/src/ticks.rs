@@ -1,0 +1,305 @@
+//! The project's tick channels (one [`TickRecord`] = seven messages), a recorder with them registered, and a
+//! writer thread fed by a bounded channel so that a control loop pays only for a copy.
+
+use crate::diagnostics::{DiagnosticsMsg, Stage};
+use crate::error::RecorderError;
+use crate::foxglove::*;
+use crate::mcap::{ChannelId, McapRecorder, RecorderOptions, RecorderStats};
+use crate::*;
+use serde::Serialize;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{mpsc, Arc};
+use std::thread::JoinHandle;
+use tspvc_plant_sim::run::TickRecord;
+
+/// The project's channels registered on a [`McapRecorder`], and a reused serialisation buffer.
+#[derive(Debug)]
+pub struct TickChannels {
+    pub joint_states: ChannelId,
+    pub effort_command: ChannelId,
+    pub tcp_desired: ChannelId,
+    pub tcp_measured: ChannelId,
+    pub diagnostics: ChannelId,
+    pub tf: ChannelId,
+    buf: Vec<u8>,
+}
+
+impl TickChannels {
+    /// Registers the six tick channels (with their JSON Schemas) on `rec`.
+    pub fn register(rec: &mut McapRecorder) -> Result<Self, RecorderError> {
+        let mut add = |topic: &str, schema: &str| -> Result<ChannelId, RecorderError> {
+            // Every name passed below has a schema.
+            let data = tick_schema(schema).unwrap_or_else(|| json!({"type": "object"}));
+            rec.add_channel(
+                topic,
+                schema,
+                SCHEMA_ENCODING_JSONSCHEMA,
+                data.to_string().as_bytes(),
+                MESSAGE_ENCODING_JSON,
+            )
+        };
+        Ok(TickChannels {
+            joint_states: add(TOPIC_JOINT_STATES, SCHEMA_JOINT_STATE)?,
+            effort_command: add(TOPIC_EFFORT_COMMAND, SCHEMA_EFFORT_COMMAND)?,
+            tcp_desired: add(TOPIC_TCP_DESIRED, SCHEMA_POSE_IN_FRAME)?,
+            tcp_measured: add(TOPIC_TCP_MEASURED, SCHEMA_POSE_IN_FRAME)?,
+            diagnostics: add(TOPIC_DIAGNOSTICS, SCHEMA_DIAGNOSTICS)?,
+            tf: add(TOPIC_TF, SCHEMA_FRAME_TRANSFORM)?,
+            buf: Vec::with_capacity(1024),
+        })
+    }
+
+    fn put<T: Serialize>(
+        &mut self,
+        rec: &mut McapRecorder,
+        channel: ChannelId,
+        topic: &str,
+        ns: u64,
+        msg: &T,
+    ) -> Result<(), RecorderError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg).map_err(|source| RecorderError::Serialize {
+            path: rec.path().to_path_buf(),
+            topic: topic.to_owned(),
+            source,
+        })?;
+        rec.write(channel, ns, ns, &self.buf)
+    }
+
+    /// Writes one tick: seven messages (one per channel, two on `/tf`), all at log time `r.time`.
+    pub fn write_tick(
+        &mut self,
+        rec: &mut McapRecorder,
+        r: &TickRecord,
+    ) -> Result<(), RecorderError> {
+        let ns = time_to_ns(r.time);
+        let d = &r.command.diag;
+        self.put(
+            rec,
+            self.joint_states,
+            TOPIC_JOINT_STATES,
+            ns,
+            &JointStateMsg {
+                timestamp: stamp(ns),
+                position: r.q.as_slice(),
+                velocity: r.dq.as_slice(),
+                effort_applied: r.tau_applied.as_slice(),
+            },
+        )?;
+        self.put(
+            rec,
+            self.effort_command,
+            TOPIC_EFFORT_COMMAND,
+            ns,
+            &EffortMsg {
+                timestamp: stamp(ns),
+                effort: r.command.tau.as_slice(),
+            },
+        )?;
+        self.put(
+            rec,
+            self.tcp_desired,
+            TOPIC_TCP_DESIRED,
+            ns,
+            &PoseInFrameMsg {
+                timestamp: stamp(ns),
+                frame_id: FRAME_BASE,
+                pose: Pose {
+                    position: xyz(&d.p_d),
+                    orientation: quat(&r.r_d),
+                },
+            },
+        )?;
+        self.put(
+            rec,
+            self.tcp_measured,
+            TOPIC_TCP_MEASURED,
+            ns,
+            &PoseInFrameMsg {
+                timestamp: stamp(ns),
+                frame_id: FRAME_BASE,
+                pose: Pose {
+                    position: xyz(&r.p_e),
+                    orientation: quat(&r.r_e),
+                },
+            },
+        )?;
+        self.put(
+            rec,
+            self.diagnostics,
+            TOPIC_DIAGNOSTICS,
+            ns,
+            &DiagnosticsMsg::new(ns as i64, Stage::Path, &r.command, &r.r_d),
+        )?;
+        self.put(
+            rec,
+            self.tf,
+            TOPIC_TF,
+            ns,
+            &FrameTransformMsg {
+                timestamp: stamp(ns),
+                parent_frame_id: FRAME_BASE,
+                child_frame_id: FRAME_TCP_MEASURED,
+                translation: xyz(&r.p_e),
+                rotation: quat(&r.r_e),
+            },
+        )?;
+        self.put(
+            rec,
+            self.tf,
+            TOPIC_TF,
+            ns,
+            &FrameTransformMsg {
+                timestamp: stamp(ns),
+                parent_frame_id: FRAME_BASE,
+                child_frame_id: FRAME_TCP_DESIRED,
+                translation: xyz(&d.p_d),
+                rotation: quat(&r.r_d),
+            },
+        )
+    }
+}
+
+/// A [`McapRecorder`] with the tick channels registered.
+#[derive(Debug)]
+pub struct TickRecorder {
+    recorder: McapRecorder,
+    channels: TickChannels,
+}
+
+impl TickRecorder {
+    /// Creates `path` with the default options and registers the tick channels.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, RecorderError> {
+        Self::from_recorder(McapRecorder::create(path)?)
+    }
+
+    /// Creates `path` with `options` and registers the tick channels.
+    pub fn create_with(
+        path: impl AsRef<Path>,
+        options: &RecorderOptions,
+    ) -> Result<Self, RecorderError> {
+        Self::from_recorder(McapRecorder::create_with(path, options)?)
+    }
+
+    /// Registers the tick channels on an existing recorder.
+    pub fn from_recorder(mut recorder: McapRecorder) -> Result<Self, RecorderError> {
+        let channels = TickChannels::register(&mut recorder)?;
+        Ok(TickRecorder { recorder, channels })
+    }
+
+    /// Writes one tick (seven messages).
+    pub fn write_tick(&mut self, r: &TickRecord) -> Result<(), RecorderError> {
+        self.channels.write_tick(&mut self.recorder, r)
+    }
+
+    /// The tick channels' ids.
+    pub fn channels(&self) -> &TickChannels {
+        &self.channels
+    }
+
+    /// The underlying recorder, e.g. to add and write further channels.
+    pub fn recorder_mut(&mut self) -> &mut McapRecorder {
+        &mut self.recorder
+    }
+
+    /// Finalises the file.
+    pub fn finish(self) -> Result<RecorderStats, RecorderError> {
+        self.recorder.finish()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// The writer thread.
+
+/// Ticks the writer thread's queue holds (4 s at 1 kHz); a tick sent to a full queue is dropped and counted
+/// rather than blocking the control loop.
+pub const TICK_QUEUE: usize = 4096;
+
+/// The sending end of [`spawn_tick_writer`]. Cloning gives further producers; the file is finalised when
+/// the last sender is dropped (or [`TickSender::finish`]ed).
+#[derive(Clone, Debug)]
+pub struct TickSender {
+    tx: mpsc::SyncSender<TickRecord>,
+    dropped: Arc<AtomicU64>,
+    path: PathBuf,
+}
+
+impl TickSender {
+    /// Queues one tick (a copy of `r` into the preallocated queue: no allocation, never blocks). A full queue
+    /// drops the tick and counts it ([`RecorderStats::dropped`]); fails only when the writer thread has
+    /// stopped (after a write error, which its join handle returns).
+    pub fn send(&self, r: &TickRecord) -> Result<(), RecorderError> {
+        match self.tx.try_send(*r) {
+            Ok(()) => Ok(()),
+            Err(mpsc::TrySendError::Full(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                Ok(())
+            }
+            Err(mpsc::TrySendError::Disconnected(_)) => Err(RecorderError::WriterStopped {
+                path: self.path.clone(),
+            }),
+        }
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Drops this sender; when it was the last, the thread finalises the file and returns its stats.
+    pub fn finish(self) {}
+}
+
+/// The join handle of a writer thread: the stats of the finished file, or the first error.
+pub type TickWriterHandle = JoinHandle<Result<RecorderStats, RecorderError>>;
+
+/// Creates `path` (on the calling thread, so that a bad path fails here) with the default options and
+/// moves a [`TickRecorder`] into a new thread that writes every tick sent to it (a bounded queue of
+/// [`TICK_QUEUE`] ticks).
+pub fn spawn_tick_writer(
+    path: impl AsRef<Path>,
+) -> Result<(TickSender, TickWriterHandle), RecorderError> {
+    spawn_tick_writer_with(path, &RecorderOptions::default())
+}
+
+/// [`spawn_tick_writer`] with options.
+pub fn spawn_tick_writer_with(
+    path: impl AsRef<Path>,
+    options: &RecorderOptions,
+) -> Result<(TickSender, TickWriterHandle), RecorderError> {
+    let mut rec = TickRecorder::create_with(path, options)?;
+    let path = rec.recorder.path().to_path_buf();
+    let (tx, rx) = mpsc::sync_channel::<TickRecord>(TICK_QUEUE);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let counted = dropped.clone();
+    let handle = std::thread::Builder::new()
+        .name("tspvc-mcap-writer".into())
+        .spawn(move || {
+            for r in rx {
+                rec.write_tick(&r)?;
+            }
+            let mut stats = rec.finish()?;
+            stats.dropped = counted.load(Ordering::Relaxed);
+            Ok(stats)
+        })
+        .map_err(|source| RecorderError::Io {
+            path: path.clone(),
+            action: "starting the writer thread".into(),
+            source,
+        })?;
+    Ok((TickSender { tx, dropped, path }, handle))
+}
+
+/// Joins a writer thread, turning a panic into [`RecorderError::WriterPanicked`].
+pub fn join_tick_writer(
+    handle: TickWriterHandle,
+    path: impl AsRef<Path>,
+) -> Result<RecorderStats, RecorderError> {
+    handle.join().unwrap_or_else(|_| {
+        Err(RecorderError::WriterPanicked {
+            path: path.as_ref().to_path_buf(),
+        })
+    })
+}
