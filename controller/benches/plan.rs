@@ -1,4 +1,4 @@
-//! Criterion benchmarks of offline planning on the paper's circle (notes §4.4–4.5): the Panda model with all
+//! Criterion benchmarks of offline planning on the paper's circle (docs/equations.md §6.11): the Panda model with all
 //! lengths × 1.05, `paper::circle()`, `PlanConfig::default()` (201 IK samples, N = 1000,
 //! collocation, torque limits only, rest to rest).
 //!

@@ -1,4 +1,4 @@
-//! Criterion benchmarks of TOPP-RA on the Panda model (notes §4.3, "Cost"): N = 1000 intervals along a
+//! Criterion benchmarks of TOPP-RA on the Panda model (docs/equations.md §6.6): N = 1000 intervals along a
 //! straight joint-space line between two configurations inside the joint limits, torque limits
 //! ±[87, 87, 87, 87, 12, 12, 12] Nm from the model file plus the joint-speed limits.
 //!

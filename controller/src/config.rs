@@ -66,12 +66,11 @@ impl std::fmt::Display for Nullspace {
     }
 }
 
-/// What PVC does when the path-acceleration bounds cross (s̈_min > s̈_max, notes §2.2). Such ticks are counted.
+/// What PVC does when the path-acceleration bounds cross (s̈_min > s̈_max, docs/equations.md §4.5). Such ticks are counted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum InfeasiblePolicy {
-    /// s̈ = s̈_min: keeps the joints that set the lower bound inside their limits (smallest peak violation in
-    /// the notes' toy study).
+    /// s̈ = s̈_min: keeps the joints that set the lower bound inside their limits (docs/equations.md §4.5).
     #[default]
     PreferLower,
     /// s̈ = s̈_max, what min(max(u, lo), hi) gives.
@@ -80,7 +79,7 @@ pub enum InfeasiblePolicy {
     LeastViolation,
 }
 
-/// The path-acceleration feedforward of the s-integration (notes §2.5).
+/// The path-acceleration feedforward of the s-integration (docs/equations.md §4.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Feedforward {
@@ -145,7 +144,7 @@ pub struct ControllerConfig {
     /// A joint enters the s̈ bounds only if moving s̈ over ±max|s̈_r| shifts its torque by more than this
     /// fraction of its torque range; otherwise s̈ cannot reasonably help it (near a zero-inertia point of the
     /// path) and its bound, hundreds of times the profile's largest |s̈|, would make the bounds cross
-    /// spuriously. Such a joint is reported, not used (notes §2.2, "Threshold ε_i").
+    /// spuriously. Such a joint is reported, not used (docs/equations.md §4.2).
     pub bound_skip_ratio: f64,
     /// The s̈_r feedforward of the PVC law and of the law without PVC: `secant` or `pointwise`.
     pub feedforward: Feedforward,

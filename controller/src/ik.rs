@@ -91,6 +91,8 @@ pub enum IkError {
     },
     #[error("inverse kinematics: the seed is invalid: {0}")]
     Seed(String),
+    #[error("inverse kinematics: the joint spline: {0}")]
+    Spline(#[from] crate::spline::SplineError),
     #[error("inverse kinematics: {0}")]
     Config(String),
 }
@@ -292,7 +294,7 @@ impl JointPath {
             knots.push(s);
             qs.push(sol.q);
         }
-        let spline = CubicSpline::new(&knots, &qs).map_err(IkError::Config)?;
+        let spline = CubicSpline::new(&knots, &qs)?;
         Ok(JointPath {
             spline,
             max_position_residual: max_p,

@@ -9,7 +9,7 @@
 //! The look-ahead predicts the torque map over the next H ticks as the plan's torque coefficients
 //! `a(s) u + b(s) x + c(s)` (u = s̈, x = ṡ²) plus the discrepancy the current tick measures,
 //! `δ1 = β1 − a(s)` and `δ2 = β2 − b(s) x − c(s)`, held constant. Over the points s_k = s + kΔ, k = 1..H,
-//! Δ = ṡΔt (one tick of travel each), it runs TOPP-RA's backward pass of controllable sets (notes §4.3) from
+//! Δ = ṡΔt (one tick of travel each), it runs TOPP-RA's backward pass of controllable sets (docs/equations.md §6.7) from
 //! the predicted maximum-velocity curve at s_H, and caps s̈ so that the next state stays in the predicted
 //! controllable set: s̈ ≤ (√K_1 − ṡ)/Δt (exact for the zero-order hold). The bounds of the current tick
 //! keep precedence: the cap never goes below s̈_min.

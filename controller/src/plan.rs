@@ -85,7 +85,7 @@ pub struct Plan {
     pub problem: ToppProblem,
     pub profile: Profile,
     pub config: PlanConfig,
-    /// max |s̈_r| over the profile: the scale of the PVC bound threshold (notes §2.2).
+    /// max |s̈_r| over the profile: the scale of the PVC bound threshold (docs/equations.md §4.2).
     pub sddot_scale: f64,
     /// The joint-torque coefficients per grid point, for the controller's look-ahead.
     pub torque_table: TorqueTable,

@@ -21,30 +21,38 @@ pub struct SplinePoint<const D: usize> {
     pub ddy: SVector<f64, D>,
 }
 
+/// Knots and values that do not make a spline.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SplineError {
+    #[error("a spline needs at least 2 knots and one value per knot (got {knots} knots, {values} values)")]
+    TooFew { knots: usize, values: usize },
+    #[error("knots must be finite and strictly increasing: knot {k} is {value} after {previous}")]
+    Knots { k: usize, value: f64, previous: f64 },
+    #[error("value at knot {k} (s = {s}) is not finite")]
+    NotFinite { k: usize, s: f64 },
+}
+
 impl<const D: usize> CubicSpline<D> {
     /// Interpolates; knots must be strictly increasing and finite, at least 2.
-    pub fn new(knots: &[f64], values: &[SVector<f64, D>]) -> Result<Self, String> {
+    pub fn new(knots: &[f64], values: &[SVector<f64, D>]) -> Result<Self, SplineError> {
         let n = knots.len();
         if n < 2 || values.len() != n {
-            return Err(format!(
-                "a spline needs at least 2 knots and one value per knot (got {n} knots, {} values)",
-                values.len()
-            ));
+            return Err(SplineError::TooFew {
+                knots: n,
+                values: values.len(),
+            });
         }
         for k in 1..n {
             if !(knots[k] > knots[k - 1]) || !knots[k].is_finite() {
-                return Err(format!(
-                    "knots must be finite and strictly increasing: knot {k} is {} after {}",
-                    knots[k],
-                    knots[k - 1]
-                ));
+                return Err(SplineError::Knots {
+                    k,
+                    value: knots[k],
+                    previous: knots[k - 1],
+                });
             }
         }
         if let Some(k) = values.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
-            return Err(format!(
-                "value at knot {k} (s = {}) is not finite",
-                knots[k]
-            ));
+            return Err(SplineError::NotFinite { k, s: knots[k] });
         }
         let m = second_derivatives(knots, values);
         Ok(CubicSpline {

@@ -1,4 +1,4 @@
-//! The per-tick routines do not allocate: the 1-D interval of notes §2.2, the stage LPs, and the profile
+//! The per-tick routines do not allocate: the 1-D interval of docs/equations.md §4.1, the stage LPs, and the profile
 //! lookup (binary search and cursor). A counting global allocator sees every allocation of this thread.
 
 use std::alloc::{GlobalAlloc, Layout, System};

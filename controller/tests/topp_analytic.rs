@@ -1,4 +1,4 @@
-//! TOPP-RA on problems with a closed-form answer (notes §4.5, item 3) and the error reports of `solve`.
+//! TOPP-RA on problems with a closed-form answer (docs/equations.md §6.10) and the error reports of `solve`.
 
 use tspvc_controller::topp::toy::double_integrator;
 use tspvc_controller::topp::{solve, Scheme, ToppError, ToppProblem};

@@ -1,4 +1,4 @@
-//! TOPP-RA on the closed-form two-link arm along a cubic joint path (notes §4.5, items 4 and 6): torques
+//! TOPP-RA on the closed-form two-link arm along a cubic joint path (docs/equations.md §6.10): torques
 //! recomputed by inverse dynamics stay within the limits at the constraint points, the profile is bang-bang,
 //! T converges as N grows, reversal symmetry, infeasibility where the limits drop, velocity and acceleration
 //! limits; and the JSON dumps for the toppra cross-check.

@@ -1,4 +1,4 @@
-//! The exact small LPs of `tspvc_controller::topp::lp` against brute force (notes §4.5, items 1–2): the 1-D interval
+//! The exact small LPs of `tspvc_controller::topp::lp` against brute force (docs/equations.md §6.10): the 1-D interval
 //! against dense sampling, the Fourier–Motzkin projection and the u-range at fixed x against vertex
 //! enumeration.
 
@@ -173,7 +173,7 @@ fn interval_special_cases() {
     assert_eq!((iv.lo, iv.hi), (-inf, 2.0));
     let iv = interval(&[2.0], &[0.0], &[-inf], &[inf], 1.0);
     assert_eq!((iv.lo, iv.hi), (-inf, inf));
-    // A tiny β1 with an out-of-range β2 is flagged and does not poison the bounds (notes §2.2).
+    // A tiny β1 with an out-of-range β2 is flagged and does not poison the bounds (docs/equations.md §4.2).
     let iv = interval(
         &[1.0, 1e-15],
         &[0.0, 100.0],
@@ -386,7 +386,7 @@ fn projection_matches_vertex_enumeration_on_random_rows() {
 #[test]
 fn projection_sign_pitfall() {
     // u + x ≤ 2 and −u + x ≤ 0 (u ≥ x): u ∈ [x, 2 − x] is non-empty iff x ≤ 1. With the wrong sign in
-    // (β_n α_p − β_p α_n) the pair gives no bound on x at all (notes §4.3, step 3).
+    // (β_n α_p − β_p α_n) the pair gives no bound on x at all (docs/equations.md §6.6).
     let rows = [
         Row::new(1.0, 1.0, 2.0),
         Row::new(-1.0, 1.0, 0.0),

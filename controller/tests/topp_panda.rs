@@ -1,4 +1,4 @@
-//! TOPP on the Panda model (notes §4.1, §4.5 item 5): the three-RNEA coefficients reproduce inverse
+//! TOPP on the Panda model (docs/equations.md §6.2 and §6.11): the three-RNEA coefficients reproduce inverse
 //! dynamics, and the solved profile keeps the RNEA torques and the joint speeds within the limits.
 
 use tspvc_controller::model::{rnea, Data, Model, Vector7};

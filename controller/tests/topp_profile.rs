@@ -1,4 +1,4 @@
-//! The profile lookup of notes §2.4: the nominal profile is a fixed point, the cursor agrees with binary
+//! The profile lookup of docs/equations.md §6.9: the nominal profile is a fixed point, the cursor agrees with binary
 //! search, and out-of-range or NaN queries neither panic nor extrapolate.
 
 use tspvc_controller::topp::toy::{double_integrator, CubicPath2, TwoLinkArm};
@@ -56,7 +56,7 @@ fn the_nominal_profile_is_a_fixed_point() {
             for f in [0.0, 0.25, 0.5, 0.999] {
                 let s = pr.s[i] + f * d;
                 assert_eq!(pr.sddot_at(s), u, "i={i} f={f}");
-                // ṡ_r² is linear in s with slope 2u: ½ d(ṡ_r²)/ds = s̈_r (notes §2.4).
+                // ṡ_r² is linear in s with slope 2u: ½ d(ṡ_r²)/ds = s̈_r (docs/equations.md §6.9).
                 let sd = pr.sdot_at(s);
                 let lin = (pr.x[i] + 2.0 * u * (s - pr.s[i])).max(0.0);
                 assert!((sd * sd - lin).abs() <= 1e-14 * lin.max(1.0));

@@ -2,13 +2,15 @@
 //!
 //! A [`PosePath`] returns, at s, everything the controller and the planner need ([`PathPoint`]): the position
 //! p_d and its s-derivatives, the orientation R_d with ω̄_d, ω̄_d' (R_d' = S(ω̄_d) R_d, base frame), and the
-//! task frame R_a with ω̄_a, ω̄_a' (notes §3.2). Paths are described in TOML ([`PathDescription`]).
+//! task frame R_a with ω̄_a, ω̄_a' (docs/equations.md §2.1). Paths are described in TOML ([`PathDescription`]).
 
 mod orientation;
 mod pose_spline;
 
-pub use orientation::{exp_so3, log_so3, skew, ElementaryRotation, OrientationDescription};
-pub use pose_spline::PoseSpline;
+pub use orientation::{
+    exp_so3, log_so3, skew, ElementaryRotation, OrientationDescription, OrientationError,
+};
+pub use pose_spline::{PoseSpline, PoseSplineError};
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -273,7 +275,9 @@ impl PathDescription {
                     radius: *radius,
                     u,
                     v,
-                    orientation: orientation.matrix().map_err(|m| bad("orientation", m))?,
+                    orientation: orientation
+                        .matrix()
+                        .map_err(|e| bad("orientation", e.to_string()))?,
                 }))
             }
             PathDescription::Line {
@@ -284,9 +288,13 @@ impl PathDescription {
             } => {
                 let a = finite3("from", from)?;
                 let b = finite3("to", to)?;
-                let r0 = orientation.matrix().map_err(|m| bad("orientation", m))?;
+                let r0 = orientation
+                    .matrix()
+                    .map_err(|e| bad("orientation", e.to_string()))?;
                 let r1 = match orientation_to {
-                    Some(o) => o.matrix().map_err(|m| bad("orientation_to", m))?,
+                    Some(o) => o
+                        .matrix()
+                        .map_err(|e| bad("orientation_to", e.to_string()))?,
                     None => r0,
                 };
                 if (b - a).norm() < 1e-9 && log_so3(&(r1 * r0.transpose())).norm() < 1e-9 {
@@ -313,12 +321,12 @@ impl PathDescription {
                     r.push(
                         d.orientation
                             .matrix()
-                            .map_err(|m| bad(&format!("pose[{k}].orientation"), m))?,
+                            .map_err(|e| bad(&format!("pose[{k}].orientation"), e.to_string()))?,
                     );
                 }
                 PoseSpline::new(&p, &r)
                     .map(|s| Box::new(s) as Box<dyn PosePath>)
-                    .map_err(|m| bad("pose", m))
+                    .map_err(|e| bad("pose", e.to_string()))
             }
         }
     }

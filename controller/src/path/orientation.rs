@@ -38,28 +38,20 @@ impl ElementaryRotation {
         }
     }
 
-    fn matrix(&self) -> Result<Matrix3<f64>, String> {
+    fn matrix(&self) -> Result<Matrix3<f64>, OrientationError> {
         let angle = match (self.deg, self.rad) {
             (Some(d), None) => d.to_radians(),
             (None, Some(r)) => r,
-            _ => {
-                return Err(format!(
-                    "rotation about {}: give exactly one of deg, rad",
-                    self.axis
-                ))
-            }
+            _ => return Err(OrientationError::DegOrRad(self.axis.clone())),
         };
         if !angle.is_finite() {
-            return Err(format!(
-                "rotation about {}: angle must be finite",
-                self.axis
-            ));
+            return Err(OrientationError::NotFinite(self.axis.clone()));
         }
         let axis = match self.axis.as_str() {
             "x" => Vector3::x(),
             "y" => Vector3::y(),
             "z" => Vector3::z(),
-            other => return Err(format!("unknown rotation axis \"{other}\" (use x, y or z)")),
+            other => return Err(OrientationError::UnknownAxis(other.to_owned())),
         };
         Ok(exp_so3(&(axis * angle)))
     }
@@ -76,8 +68,23 @@ pub enum OrientationDescription {
     Matrix { matrix: [[f64; 3]; 3] },
 }
 
+/// An orientation description that is not a rotation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OrientationError {
+    #[error("rotation about {0}: give exactly one of deg, rad")]
+    DegOrRad(String),
+    #[error("rotation about {0}: angle must be finite")]
+    NotFinite(String),
+    #[error("unknown rotation axis \"{0}\" (use x, y or z)")]
+    UnknownAxis(String),
+    #[error("quaternion {quat:?} is not a unit quaternion (norm {norm})")]
+    NotUnit { quat: [f64; 4], norm: f64 },
+    #[error("matrix {matrix:?} is not a rotation (|RᵀR − I| = {err})")]
+    NotRotation { matrix: [[f64; 3]; 3], err: f64 },
+}
+
 impl OrientationDescription {
-    pub fn matrix(&self) -> Result<Matrix3<f64>, String> {
+    pub fn matrix(&self) -> Result<Matrix3<f64>, OrientationError> {
         match self {
             OrientationDescription::Rotations(list) => {
                 let mut r = Matrix3::identity();
@@ -89,9 +96,10 @@ impl OrientationDescription {
             OrientationDescription::Quaternion { quat } => {
                 let n = quat.iter().map(|x| x * x).sum::<f64>().sqrt();
                 if !n.is_finite() || (n - 1.0).abs() > 1e-6 {
-                    return Err(format!(
-                        "quaternion {quat:?} is not a unit quaternion (norm {n})"
-                    ));
+                    return Err(OrientationError::NotUnit {
+                        quat: *quat,
+                        norm: n,
+                    });
                 }
                 let q = nalgebra::Quaternion::new(quat[0], quat[1], quat[2], quat[3]);
                 Ok(*UnitQuaternion::from_quaternion(q)
@@ -102,9 +110,10 @@ impl OrientationDescription {
                 let m = Matrix3::from_fn(|i, j| matrix[i][j]);
                 let err = (m.transpose() * m - Matrix3::identity()).abs().max();
                 if !err.is_finite() || err > 1e-6 || m.determinant() < 0.0 {
-                    return Err(format!(
-                        "matrix {matrix:?} is not a rotation (|RᵀR − I| = {err})"
-                    ));
+                    return Err(OrientationError::NotRotation {
+                        matrix: *matrix,
+                        err,
+                    });
                 }
                 Ok(m)
             }

@@ -28,8 +28,17 @@ fn left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() + s * a + s * s * b
 }
 
+/// Poses that do not make a smooth path.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoseSplineError {
+    #[error("poses {0} and {1} coincide")]
+    Coincide(usize, usize),
+    #[error(transparent)]
+    Spline(#[from] crate::spline::SplineError),
+}
+
 impl PoseSpline {
-    pub fn new(p: &[Vector3<f64>], r: &[Matrix3<f64>]) -> Result<Self, String> {
+    pub fn new(p: &[Vector3<f64>], r: &[Matrix3<f64>]) -> Result<Self, PoseSplineError> {
         let n = p.len();
         // Rotation vectors relative to the first pose, unwrapped to be continuous.
         let mut phi = Vec::with_capacity(n);
@@ -50,7 +59,7 @@ impl PoseSpline {
         for k in 1..n {
             let d = (p[k] - p[k - 1]).norm() + ROTATION_LENGTH * (phi[k] - phi[k - 1]).norm();
             if d < 1e-9 {
-                return Err(format!("poses {} and {k} coincide", k - 1));
+                return Err(PoseSplineError::Coincide(k - 1, k));
             }
             knots.push(knots[k - 1] + d);
         }

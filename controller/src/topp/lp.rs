@@ -1,10 +1,10 @@
 //! The small exact linear programs of TOPP-RA and of the online s̈ bounds.
 //!
-//! - [`interval`]: the 1-D interval of u from two-sided rows `lo ≤ β1 u + β2 ≤ hi`, notes §2.2. The online
+//! - [`interval`]: the 1-D interval of u from two-sided rows `lo ≤ β1 u + β2 ≤ hi`, docs/equations.md §4.1. The online
 //!   controller calls it every tick with the seven joint rows of (19)–(20); the forward pass of TOPP-RA
-//!   performs the same intersection (notes §4.3).
+//!   performs the same intersection (docs/equations.md §6.8).
 //! - [`project_x`]: the exact projection onto x of the polygon `{(u, x) : α u + β x ≤ h}` by
-//!   Fourier–Motzkin elimination of u (notes §4.3, "Projection onto x"), the backward-pass step.
+//!   Fourier–Motzkin elimination of u (docs/equations.md §6.6), the backward-pass step.
 //! - [`u_range_at`]: the interval of u for a fixed x on the same rows, the forward-pass step.
 //!
 //! None of them allocates or panics, whatever the input (NaN included).
@@ -12,12 +12,12 @@
 use serde::{Deserialize, Serialize};
 
 /// Relative size below which a coefficient counts as zero after normalising its row by
-/// `max(|α|, |β|)` (the "Z" rows of notes §4.3, step 1) and below which a Fourier–Motzkin pair counts as
+/// `max(|α|, |β|)` (the "Z" rows of docs/equations.md §6.5) and below which a Fourier–Motzkin pair counts as
 /// parallel (step 4, g ≈ 0).
 pub const EPS_ZERO: f64 = 1e-12;
 
 /// Relative threshold of the 1-D routine: row k is skipped when `|β1_k| · u_scale ≤ EPS_SKIP · r_k`,
-/// with r_k the row's torque scale (notes §2.2, "Threshold ε_i").
+/// with r_k the row's torque scale (docs/equations.md §4.2).
 pub const EPS_SKIP: f64 = 1e-9;
 
 /// A closed interval `[lo, hi]` of u, empty when `lo > hi` (or NaN), and whether some row that u cannot
@@ -27,7 +27,7 @@ pub struct Interval {
     pub lo: f64,
     pub hi: f64,
     /// A skipped (u-independent) row has its value outside its bounds: the "s̈-independent violation" of
-    /// notes §2.2. Such rows never narrow `[lo, hi]`.
+    /// docs/equations.md §4.2. Such rows never narrow `[lo, hi]`.
     pub independent_violation: bool,
 }
 
@@ -50,7 +50,7 @@ impl Interval {
     }
 
     /// `min(max(u, lo), hi)`: the textbook saturation, which returns `hi` when the interval is empty
-    /// (notes §2.2, infeasible case).
+    /// (docs/equations.md §4.5).
     pub fn saturate(&self, u: f64) -> f64 {
         u.max(self.lo).min(self.hi)
     }
@@ -68,7 +68,7 @@ fn row_scale(beta2: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-/// The feasible interval of u for the rows `lo_k ≤ β1_k u + β2_k ≤ hi_k` (notes §2.2, table).
+/// The feasible interval of u for the rows `lo_k ≤ β1_k u + β2_k ≤ hi_k` (docs/equations.md §4.1).
 ///
 /// - β1_k > 0 gives `[(lo_k − β2_k)/β1_k, (hi_k − β2_k)/β1_k]`; β1_k < 0 swaps the two bounds.
 /// - Rows with `|β1_k| · u_scale ≤ 1e-9 · r_k` ([`EPS_SKIP`]) are skipped; r_k is the width `hi_k − lo_k`
@@ -131,7 +131,7 @@ pub fn interval_with_skip(
     out
 }
 
-/// One inequality `α u + β x ≤ h` of a stage LP in u = s̈ and x = ṡ² (notes §4.3, "Stage rows").
+/// One inequality `α u + β x ≤ h` of a stage LP in u = s̈ and x = ṡ² (docs/equations.md §6.5).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     pub alpha: f64,
@@ -149,7 +149,7 @@ impl Row {
         self.alpha * u + self.beta * x - self.h
     }
 
-    /// The normalisation `max(|α|, |β|)` of notes §4.3, step 1.
+    /// The normalisation `max(|α|, |β|)` of docs/equations.md §6.5.
     fn norm(&self) -> f64 {
         self.alpha.abs().max(self.beta.abs())
     }
@@ -185,12 +185,12 @@ fn zero_row_infeasible(d: f64, scale: f64) -> bool {
 }
 
 /// The exact projection onto x of `{(u, x) : α_k u + β_k x ≤ h_k for all k}` by Fourier–Motzkin
-/// elimination of u (notes §4.3, steps 1–5, without the final `max(0, ·)`: add the row `(0, −1, 0)` for
+/// elimination of u (docs/equations.md §6.6, without the final `max(0, ·)`: add the row `(0, −1, 0)` for
 /// x ≥ 0).
 ///
 /// - Rows with `|α| ≤ 1e-12 · max(|α|, |β|)` ([`EPS_ZERO`]) are the Z rows; each bounds x directly.
 /// - Each pair (p, n) with α_p > 0 > α_n gives `(β_n α_p − β_p α_n) x ≤ h_n α_p − h_p α_n`. The sign of the
-///   second product is the pitfall of notes §4.3, step 3.
+///   second product is the sign rule of docs/equations.md §6.6.
 /// - A pair or a Z row with a (relatively) zero x coefficient and a negative right-hand side, a row with a
 ///   non-finite coefficient, or crossing bounds give an empty result.
 ///
@@ -200,7 +200,7 @@ pub fn project_x(rows: &[Row]) -> XInterval {
     project_x_split(rows, rows, rows)
 }
 
-/// The class of a row in the Fourier–Motzkin split (notes §4.3, step 1).
+/// The class of a row in the Fourier–Motzkin split (docs/equations.md §6.5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Class {
     /// α > ε·max(|α|, |β|).
@@ -279,7 +279,7 @@ pub(crate) fn project_x_split(pos: &[Row], neg: &[Row], zero: &[Row]) -> XInterv
     }
 }
 
-/// The interval of u for a fixed x on the rows `α u + β x ≤ h` (notes §4.3, forward pass: "every row with
+/// The interval of u for a fixed x on the rows `α u + β x ≤ h` (docs/equations.md §6.8: "every row with
 /// α ≠ 0 bounds u given x = x_i"). `hi` is the largest and `lo` the smallest feasible u; either may be
 /// infinite (u unbounded). Z rows (|α| ≤ 1e-12 · max(|α|, |β|)) do not bound u; if one is violated at this x
 /// by more than 1e-9 relative, [`Interval::independent_violation`] is set. A non-finite row or a NaN x gives

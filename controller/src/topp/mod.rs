@@ -1,16 +1,16 @@
 //! Time-optimal path parameterization (TOPP) by reachability analysis (TOPP-RA, Pham & Pham 2018), with
-//! every stage LP solved exactly by two-variable Fourier–Motzkin elimination (notes §4).
+//! every stage LP solved exactly by two-variable Fourier–Motzkin elimination (docs/equations.md §6).
 //!
 //! Along a joint path q(s), s ∈ [0, 1], the constraints are linear in u = s̈ and x = ṡ²:
-//! `lo ≤ a(s) u + b(s) x + c(s) ≤ hi` (joint torques: a = B q', b = B q'' + C(q, q') q', c = g; notes §4.1),
+//! `lo ≤ a(s) u + b(s) x + c(s) ≤ hi` (joint torques: a = B q', b = B q'' + C(q, q') q', c = g; docs/equations.md §6.1),
 //! with dx/ds = 2u.
 //!
-//! - [`lp`]: the 1-D interval of u ([`interval`], shared with the online s̈ bounds of notes §2.2), the exact
+//! - [`lp`]: the 1-D interval of u ([`interval`], shared with the online s̈ bounds of docs/equations.md §4.1), the exact
 //!   projection onto x ([`project_x`]) and the u-range at a fixed x ([`u_range_at`]);
 //! - [`ToppProblem`]: grid, per-point rows, speed bounds, [`Scheme`], start and end speeds; the torque
 //!   coefficients of the Panda model by three RNEA calls per point ([`torque_coefficients`]);
-//! - [`solve`]: backward pass of controllable sets, greedy forward pass (notes §4.3);
-//! - [`Profile`]: nodes (s_i, ṡ_i²), s̈ per interval, T_nom, and the lookup ṡ_r(s), s̈_r(s) of notes §2.4
+//! - [`solve`]: backward pass of controllable sets, greedy forward pass (docs/equations.md §6.7–6.8);
+//! - [`Profile`]: nodes (s_i, ṡ_i²), s̈ per interval, T_nom, and the lookup ṡ_r(s), s̈_r(s) of docs/equations.md §6.9
 //!   ([`ProfileCursor`] caches the segment);
 //! - [`toy`]: a closed-form two-link arm and a double integrator, for tests and the toppra cross-check;
 //!   [`dump`] writes a problem and its solution as JSON.

@@ -1,11 +1,11 @@
 //! The discretized TOPP problem: a grid and, at each grid point, linear rows in (u, x) = (s̈, ṡ²)
-//! (notes §4.1).
+//! (docs/equations.md §6.1).
 
 use super::ToppError;
 use crate::model::{rnea, Data, Model, Vector7};
 use serde::{Deserialize, Serialize};
 
-/// Where the constraints of interval i act (notes §4.1, "Discretization").
+/// Where the constraints of interval i act (docs/equations.md §6.4).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Scheme {
     /// At s_i only, with (u_i, x_i).
@@ -125,7 +125,7 @@ impl ToppProblem {
         (0..=n).map(|i| i as f64 / n as f64).collect()
     }
 
-    /// Joint-torque rows `τ_min ≤ a u + b x + c ≤ τ_max` (notes §4.1) on `grid`: `a[i]`, `b[i]`, `c[i]` hold
+    /// Joint-torque rows `τ_min ≤ a u + b x + c ≤ τ_max` (docs/equations.md §6.1) on `grid`: `a[i]`, `b[i]`, `c[i]` hold
     /// one entry per joint at grid point i (any number of joints; `Vector7`, `Vec<f64>` and arrays work).
     pub fn torque<V: AsRef<[f64]>>(
         grid: Vec<f64>,
@@ -191,7 +191,7 @@ impl ToppProblem {
         Ok(())
     }
 
-    /// Joint-velocity limits |q'_k ṡ| ≤ q̇max_k as `x_i ≤ min_k (q̇max_k / |q'_k|)²` (notes §4.1); joints
+    /// Joint-velocity limits |q'_k ṡ| ≤ q̇max_k as `x_i ≤ min_k (q̇max_k / |q'_k|)²` (docs/equations.md §6.3); joints
     /// with q'_k = 0 give no bound. Tightens any bound already set.
     pub fn add_velocity_limits<V: AsRef<[f64]>>(
         &mut self,
@@ -214,7 +214,7 @@ impl ToppProblem {
         Ok(())
     }
 
-    /// Joint-acceleration rows `−q̈max_k ≤ q'_k u + q''_k x ≤ q̈max_k` (notes §4.1).
+    /// Joint-acceleration rows `−q̈max_k ≤ q'_k u + q''_k x ≤ q̈max_k` (docs/equations.md §6.3).
     pub fn add_acceleration_limits<V: AsRef<[f64]>>(
         &mut self,
         dq: &[V],
@@ -307,7 +307,7 @@ impl ToppProblem {
     }
 }
 
-/// The joint-torque coefficients `τ = a s̈ + b ṡ² + c` along a joint path (notes §4.1), one entry per grid
+/// The joint-torque coefficients `τ = a s̈ + b ṡ² + c` along a joint path (docs/equations.md §6.2), one entry per grid
 /// point.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TorqueCoefficients {
@@ -316,7 +316,7 @@ pub struct TorqueCoefficients {
     pub c: Vec<Vector7>,
 }
 
-/// The torque coefficients of the joint path (q, q', q'') by three RNEA calls per grid point (notes §4.1):
+/// The torque coefficients of the joint path (q, q', q'') by three RNEA calls per grid point (docs/equations.md §6.2):
 /// `c = ID(q, 0, 0)`, `a = ID(q, 0, q') − c`, `b = ID(q, q', q'') − c`. The three slices must have the same
 /// length. Friction is not included.
 pub fn torque_coefficients(

@@ -1,4 +1,4 @@
-//! The nominal profile ṡ_r(s), s̈_r(s) and its lookup (notes §2.4 and §0, item 4).
+//! The nominal profile ṡ_r(s), s̈_r(s) and its lookup (docs/equations.md §6.9).
 //!
 //! The profile is stored as nodes (s_i, x_i = ṡ_i²) with u_i = s̈ constant on [s_i, s_{i+1}] and
 //! x_{i+1} = x_i + 2Δ_i u_i. Then ṡ_r(s) = √max(0, x_i + 2u_i(s − s_i)) and s̈_r(s) = u_i, which satisfy
@@ -38,7 +38,7 @@ pub fn grid_segment(grid: &[f64], s: f64) -> usize {
 }
 
 impl Profile {
-    /// The profile through the nodes (s_i, x_i), with u recomputed (notes §2.4).
+    /// The profile through the nodes (s_i, x_i), with u recomputed (docs/equations.md §6.9).
     pub fn from_nodes(s: Vec<f64>, x: Vec<f64>, controllable: Vec<(f64, f64)>) -> Profile {
         let u = s
             .windows(2)
@@ -63,7 +63,7 @@ impl Profile {
         self.x.iter().map(|&x| x.max(0.0).sqrt()).collect()
     }
 
-    /// The nominal traversal time T_nom = Σ 2Δ_i/(√x_i + √x_{i+1}) (notes §2.4, §4.3); +∞ if the profile
+    /// The nominal traversal time T_nom = Σ 2Δ_i/(√x_i + √x_{i+1}) (docs/equations.md §6.9); +∞ if the profile
     /// stops inside the path.
     pub fn t_nom(&self) -> f64 {
         self.times().last().copied().unwrap_or(0.0)
@@ -95,7 +95,7 @@ impl Profile {
         Some(grid_segment(&self.s, s))
     }
 
-    /// (ṡ_r(s), s̈_r(s)) on segment i (notes §2.4). s is clamped to [s_0, s_N]; at and beyond s_N, ṡ_r = √x_N
+    /// (ṡ_r(s), s̈_r(s)) on segment i (docs/equations.md §6.9). s is clamped to [s_0, s_N]; at and beyond s_N, ṡ_r = √x_N
     /// exactly.
     fn eval_segment(&self, i: usize, s: f64) -> (f64, f64) {
         let n = self.intervals();
@@ -120,12 +120,12 @@ impl Profile {
         }
     }
 
-    /// ṡ_r(s) = √max(0, x_i + 2u_i(s − s_i)) (notes §2.4); clamped to [s_0, s_N], 0 for NaN.
+    /// ṡ_r(s) = √max(0, x_i + 2u_i(s − s_i)) (docs/equations.md §6.9); clamped to [s_0, s_N], 0 for NaN.
     pub fn sdot_at(&self, s: f64) -> f64 {
         self.eval(s).0
     }
 
-    /// s̈_r(s) = u_i (notes §2.4); clamped to [s_0, s_N], 0 for NaN.
+    /// s̈_r(s) = u_i (docs/equations.md §6.9); clamped to [s_0, s_N], 0 for NaN.
     pub fn sddot_at(&self, s: f64) -> f64 {
         self.eval(s).1
     }

@@ -1,5 +1,5 @@
 //! TOPP-RA (Pham & Pham 2018): the backward pass of controllable sets and the greedy forward pass, each
-//! stage LP solved exactly ([`super::lp`]; notes §4.3).
+//! stage LP solved exactly ([`super::lp`]; docs/equations.md §6.7–6.8).
 
 use super::lp::{project_x_split, u_range_at, Class, Interval, Row};
 use super::problem::{Scheme, ToppProblem};
@@ -19,8 +19,8 @@ const GAP_TOL_REL: f64 = 1e-9;
 /// (toppra shrinks by 1e-4; we try the smallest reduction that works).
 const SHRINK: [f64; 5] = [1e-12, 1e-10, 1e-8, 1e-6, 1e-4];
 
-/// The rows `α u + β x ≤ h` of every interval i = 0..N−1 (notes §4.3, "Stage rows"), without the two
-/// next-set rows, flat and ordered per stage as [P rows, N rows, Z rows] (notes §4.3, step 1), so that the
+/// The rows `α u + β x ≤ h` of every interval i = 0..N−1 (docs/equations.md §6.5), without the two
+/// next-set rows, flat and ordered per stage as [P rows, N rows, Z rows] (docs/equations.md §6.5), so that the
 /// Fourier–Motzkin pairs are a plain double loop.
 pub(crate) struct StageRows {
     rows: Vec<Row>,
@@ -111,7 +111,7 @@ fn set_tol(lo: f64, hi: f64) -> f64 {
     SET_TOL_REL * f(lo).max(f(hi)) + SET_TOL_ABS
 }
 
-/// Solves the problem by TOPP-RA (notes §4.3):
+/// Solves the problem by TOPP-RA (docs/equations.md §6.7–6.8):
 ///
 /// 1. **Backward pass.** K_N = [ṡ_N², ṡ_N²]; for i = N−1 down to 0, K_i = proj_x(R_i ∪ {x_{i+1} ∈ K_{i+1}})
 ///    with x_{i+1} = x_i + 2Δ_i u_i, by [`super::project_x`]. The first empty set met (the largest such s) is
@@ -120,7 +120,7 @@ fn set_tol(lo: f64, hi: f64) -> f64 {
 /// 3. **Forward pass.** u_i = the largest u with the stage rows and x_i + 2Δ_i u ∈ K_{i+1} ([`u_range_at`]);
 ///    x_{i+1} = clamp(x_i + 2Δ_i u_i, K_{i+1}). An interval that round-off made empty is taken at its midpoint
 ///    when the gap is within 1e-9 relative; otherwise x_i is reduced by 1e-12 … 1e-4 relative until it is not.
-/// 4. u_i is recomputed as (x_{i+1} − x_i)/(2Δ_i) (notes §2.4).
+/// 4. u_i is recomputed as (x_{i+1} − x_i)/(2Δ_i) (docs/equations.md §6.9).
 pub fn solve(p: &ToppProblem) -> Result<Profile, ToppError> {
     p.validate()?;
     let n = p.grid.len() - 1;

@@ -1,5 +1,5 @@
-//! Closed-form test problems for TOPP: the double integrator (notes §4.5, item 3) and a planar two-link
-//! arm with point masses at the link tips under gravity (notes §4.5, item 4). Both are written so that the
+//! Closed-form test problems for TOPP: the double integrator (docs/equations.md §6.10) and a planar two-link
+//! arm with point masses at the link tips under gravity (docs/equations.md §6.10). Both are written so that the
 //! same problem can be rebuilt in Python with `toppra`: the arm's path is a cubic polynomial per joint, which a
 //! not-a-knot cubic spline through [`CubicPath2::waypoints`] reproduces exactly.
 
@@ -8,7 +8,7 @@ use super::ToppError;
 use serde::{Deserialize, Serialize};
 
 /// Rows `−A ≤ s̈ ≤ A` at every point of `grid`: the double integrator. Rest to rest over [0, 1] its time is
-/// T = 2√(1/A), with x(s) = 2A·min(s, 1 − s) (notes §4.5, item 3).
+/// T = 2√(1/A), with x(s) = 2A·min(s, 1 − s) (docs/equations.md §6.10).
 pub fn double_integrator(grid: Vec<f64>, accel: f64, scheme: Scheme) -> ToppProblem {
     let mut p = ToppProblem::new(grid).with_scheme(scheme);
     for st in &mut p.stages {
@@ -81,7 +81,7 @@ impl TwoLinkArm {
         ]
     }
 
-    /// The TOPP coefficients in closed form (notes §4.1): a = B q', b = B q'' + C(q, q') q', c = g.
+    /// The TOPP coefficients in closed form (docs/equations.md §6.2): a = B q', b = B q'' + C(q, q') q', c = g.
     pub fn coefficients(&self, q: [f64; 2], dq: [f64; 2], ddq: [f64; 2]) -> [[f64; 2]; 3] {
         let bm = self.mass_matrix(q);
         let cq = self.coriolis(q, dq);

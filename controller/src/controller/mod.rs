@@ -1,0 +1,262 @@
+//! The TS-PVC controller: Cartesian inverse-dynamics control with nullspace control (eqs. (9)–(15),
+//! (24)–(26)), parameterised in (s, ṡ, s̈) as τ = β1 s̈ + β2 (16)–(18), with the path acceleration chosen
+//! online by path-velocity control (21)–(23). One call of [`Controller::step`] is one control tick
+//! (docs/equations.md §7). The tick allocates nothing and cannot panic on any input.
+
+mod pvc;
+mod task_space;
+mod types;
+
+pub use task_space::TorqueMap;
+pub use types::{Command, Diagnostics, Measurement, PathState, Phase, StepStatus, TcpMeasurement};
+
+use crate::config::{ConfigError, ControllerConfig};
+use crate::lookahead::{sddot_cap, LookaheadInput};
+use crate::model::{Data, Vector7};
+use crate::plan::Plan;
+use crate::topp::interval_with_skip;
+use pvc::crossing_fraction;
+use std::sync::Arc;
+use task_space::RefOffset;
+
+/// The TS-PVC controller of one planned path.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    plan: Arc<Plan>,
+    data: Data,
+    k_gamma: f64,
+    k_q: f64,
+    d_q: f64,
+    /// Controller 1's equilibrium ½(q_min + q_max).
+    q0: Vector7,
+    state: PathState,
+    last_tau: Vector7,
+}
+
+impl Controller {
+    /// A controller on a plan; checks the configuration.
+    pub fn new(plan: Arc<Plan>, cfg: ControllerConfig) -> Result<Controller, ConfigError> {
+        cfg.validate()?;
+        let q0 = plan.model.q_mid();
+        Ok(Controller {
+            k_gamma: cfg.k_gamma(),
+            k_q: cfg.k_q(),
+            d_q: cfg.d_q(),
+            q0,
+            cfg,
+            plan,
+            data: Data::new(),
+            state: PathState::start(),
+            last_tau: Vector7::zeros(),
+        })
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    pub fn plan(&self) -> &Arc<Plan> {
+        &self.plan
+    }
+
+    pub fn state(&self) -> &PathState {
+        &self.state
+    }
+
+    /// Back to the start: s = 0, settling, γ = 1.
+    pub fn reset(&mut self) {
+        self.state = PathState::start();
+        self.last_tau = Vector7::zeros();
+    }
+
+    fn invalid(m: &Measurement, use_tcp: bool) -> Option<&'static str> {
+        if m.q.iter().any(|v| !v.is_finite()) {
+            return Some("q");
+        }
+        if m.dq.iter().any(|v| !v.is_finite()) {
+            return Some("dq");
+        }
+        if use_tcp {
+            match &m.tcp {
+                None => return Some("tcp (measured_pose is set but no TCP measurement was given)"),
+                Some(t) => {
+                    if t.p.iter().any(|v| !v.is_finite()) {
+                        return Some("tcp.p");
+                    }
+                    if t.r.iter().any(|v| !v.is_finite()) {
+                        return Some("tcp.r");
+                    }
+                    if t.v.iter().chain(t.w.iter()).any(|v| !v.is_finite()) {
+                        return Some("tcp twist");
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// One control tick: reads the measurement, returns the torque and the diagnostics, and advances the
+    /// path state by Δt.
+    pub fn step(&mut self, m: &Measurement) -> Command {
+        let st = self.state;
+        let mut diag = Diagnostics::of_state(&st, self.cfg.dt);
+        if let Some(field) = Self::invalid(m, self.cfg.measured_pose) {
+            return Command {
+                tau: self.last_tau,
+                status: StepStatus::InvalidMeasurement(field),
+                diag,
+            };
+        }
+        let (s, sd) = (st.s, st.s_dot);
+        let dt = self.cfg.dt;
+        let mut next = st;
+        let offset = if st.phase == Phase::Settling {
+            let pe = match (&m.tcp, self.cfg.measured_pose) {
+                (Some(t), true) => t.p,
+                _ => crate::model::forward_kinematics(&self.plan.model, &mut self.data, &m.q).p,
+            };
+            let delta0 = *next
+                .start_offset
+                .get_or_insert_with(|| self.plan.path.eval(0.0).p - pe);
+            RefOffset::blend(&delta0, st.ticks as f64 * dt, self.cfg.settle_ramp_time)
+        } else {
+            RefOffset::NONE
+        };
+        let Some((map, p_d, angle, dp)) = self.torque_map(m, s, sd, &offset) else {
+            return Command {
+                tau: self.last_tau,
+                status: StepStatus::Singular,
+                diag,
+            };
+        };
+        diag.p_d = p_d;
+        diag.position_error = dp.norm();
+        diag.angle_error = angle;
+        let profile = &self.plan.profile;
+        let (sd_r, sdd_r) = profile.eval(s);
+        diag.s_dot_r = sd_r;
+        diag.s_ddot_r = sdd_r;
+        let lim = &self.plan.model.limits;
+        next.ticks += 1;
+        // The largest s̈ the torque bounds allow this tick (PVC only), for the end rule.
+        let mut upper = f64::INFINITY;
+        let mut sdd = match st.phase {
+            Phase::Settling | Phase::Done => 0.0,
+            Phase::Path if !self.cfg.pvc => {
+                let ff = self.secant_sddot_r(s, sd, sdd_r, 1.0);
+                ff + 0.5 * self.cfg.alpha * (sd_r * sd_r - sd * sd)
+            }
+            Phase::Path => {
+                let g2 = st.gamma * st.gamma;
+                let ff = self.secant_sddot_r(s, sd, sdd_r, g2);
+                let u_r = g2 * ff + 0.5 * self.cfg.alpha * (g2 * sd_r * sd_r - sd * sd);
+                let iv = interval_with_skip(
+                    map.beta1.as_slice(),
+                    map.beta2.as_slice(),
+                    lim.tau_min.as_slice(),
+                    lim.tau_max.as_slice(),
+                    self.plan.sddot_scale,
+                    self.cfg.bound_skip_ratio,
+                );
+                diag.s_ddot_min = iv.lo;
+                diag.s_ddot_max = iv.hi;
+                if iv.lo <= iv.hi {
+                    let mut hi = iv.hi;
+                    if self.cfg.lookahead_ticks > 0 {
+                        let inp = LookaheadInput {
+                            table: &self.plan.torque_table,
+                            s,
+                            s_dot: sd,
+                            dt,
+                            beta1: map.beta1.as_ref(),
+                            beta2: map.beta2.as_ref(),
+                            tau_min: lim.tau_min.as_ref(),
+                            tau_max: lim.tau_max.as_ref(),
+                            lo: iv.lo,
+                            hi: iv.hi,
+                            u_scale: self.plan.sddot_scale,
+                            skip_ratio: self.cfg.bound_skip_ratio,
+                            horizon: self.cfg.lookahead_ticks,
+                        };
+                        if let Some(cap) = sddot_cap(&inp) {
+                            diag.s_ddot_cap = cap;
+                            hi = hi.min(cap).max(iv.lo);
+                        }
+                    }
+                    upper = iv.hi;
+                    u_r.max(iv.lo).min(hi)
+                } else {
+                    diag.feasible = false;
+                    next.infeasible_ticks += 1;
+                    let v = self.infeasible_choice(&map, iv.lo, iv.hi);
+                    upper = v;
+                    v
+                }
+            }
+        };
+        if st.phase == Phase::Path && s > 1.0 - self.cfg.end_window {
+            // End rule: keep ṡ at least at a fraction of the (scaled) reference where the torque bounds allow
+            // it, and at least at the creep speed in any case, consistently in τ and in the integration.
+            let g = if self.cfg.pvc { st.gamma } else { 1.0 };
+            let floor_ref = (self.cfg.end_speed_fraction * g * sd_r - sd) / dt;
+            sdd = sdd
+                .max(floor_ref.min(upper))
+                .max((self.cfg.creep_speed - sd) / dt);
+        }
+        let tau = map.beta1 * sdd + map.beta2;
+        diag.s_ddot = sdd;
+        diag.torque_excess = lim.torque_excess(&tau);
+        match st.phase {
+            Phase::Settling => {
+                let ve = m
+                    .tcp
+                    .filter(|_| self.cfg.measured_pose)
+                    .map(|t| t.v.norm().max(t.w.norm()));
+                let speed = ve.unwrap_or_else(|| m.dq.norm());
+                let settled = diag.position_error < self.cfg.settle_tol_position
+                    && angle < self.cfg.settle_tol_angle
+                    && speed < self.cfg.settle_tol_speed;
+                let ramp_over = (next.ticks as f64) * dt >= self.cfg.settle_ramp_time;
+                if (settled && ramp_over) || (next.ticks as f64) * dt >= self.cfg.settle_max_time {
+                    next.phase = Phase::Path;
+                }
+            }
+            Phase::Path => {
+                // γ law (23), exact one-step solution with ṡ and ṡ_r frozen over the tick (docs/equations.md §4.6).
+                if self.cfg.pvc && sd_r > 1e-6 && st.gamma * sd_r >= sd {
+                    let target = sd / sd_r;
+                    let g = target + (st.gamma - target) * (-self.k_gamma * sd * dt).exp();
+                    next.gamma = g.clamp(self.cfg.gamma_min, 1.0);
+                }
+                // Zero-order hold on s̈ (docs/equations.md §4.7).
+                let mut s_new = s + sd * dt + 0.5 * sdd * dt * dt;
+                let mut sd_new = (sd + sdd * dt).max(0.0);
+                next.path_ticks += 1;
+                if s_new >= 1.0 {
+                    // The fraction of the tick at which s crossed 1.
+                    let frac = crossing_fraction(1.0 - s, sd, sdd, dt);
+                    next.t_end = Some((st.path_ticks as f64 + frac) * dt);
+                    next.phase = Phase::Done;
+                    s_new = 1.0;
+                    sd_new = 0.0;
+                }
+                next.s = s_new.max(0.0);
+                next.s_dot = sd_new;
+            }
+            Phase::Done => {}
+        }
+        self.state = next;
+        self.last_tau = tau;
+        Command {
+            tau,
+            status: StepStatus::Ok,
+            diag,
+        }
+    }
+
+    /// The torque map at a state, for tests and tools (does not advance the controller).
+    pub fn torque_map_at(&mut self, m: &Measurement, s: f64, s_dot: f64) -> Option<TorqueMap> {
+        self.torque_map(m, s, s_dot, &RefOffset::NONE).map(|r| r.0)
+    }
+}
