@@ -36,7 +36,7 @@ DEFAULT_DIR = REPO / "target" / "fmu"
 
 # The controller's inputs, fed from the plant's outputs of the same names: (name, width).
 MEASUREMENT = [("q", 7), ("dq", 7), ("p_e", 3), ("quat_e", 4), ("v_e", 3), ("w_e", 3)]
-TAIL_TICKS = 100  # ticks recorded after s = 1 (tspvc_sim::run::RunLimits::default())
+TAIL_TICKS = 100  # ticks recorded after s = 1 (tspvc_plant_sim::run::RunLimits::default())
 TIME_FACTOR = 5.0  # the path must be done within 5 T_nom
 SETTLE_MAX_TIME = 2.0  # the controller's default settle_max_time (s)
 
@@ -169,7 +169,8 @@ def cosimulate(
 
 
 def metrics(run: dict) -> dict:
-    """The study's metrics of a run (as tspvc_sim::run::run computes them)."""
+    """The study's metrics of a run, as tspvc_plant_sim::run::run computes them, under the names of the
+    project's JSON files (the paper's T and dP)."""
     on_path = run["phase"] == 1
     n = max(int(on_path.sum()), 1)
     ep = np.linalg.norm(run["p_d"] - run["p_e"], axis=1)[on_path]
@@ -180,8 +181,8 @@ def metrics(run: dict) -> dict:
     t = float(run["t_end"][-1]) if completed else n * run["dt"]
     return {
         "completed": completed,
-        "t": t,
-        "dp": (t - run["t_nom"]) / run["t_nom"],
+        "T": t,
+        "dP": (t - run["t_nom"]) / run["t_nom"],
         "rmse_pos_mm": math.sqrt(float((ep**2).sum()) / n) * 1e3,
         "emax_pos_mm": float(ep.max(initial=0.0)) * 1e3,
         "rmse_angle_rad": math.sqrt(float((ea**2).sum()) / n),
@@ -222,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     m = metrics(run)
     print(f"co-simulation of {len(run['tau'])} ticks of {run['dt'] * 1e3:g} ms in {wall:.3f} s, "
           f"{run['loop_s']:.3f} s of it the tick loop (T_nom = {run['t_nom']:.4f} s)")
-    print(f"  T = {m['t']:.4f} s   dP = {100 * m['dp']:+.2f} %   completed = {m['completed']}")
+    print(f"  T = {m['T']:.4f} s   dP = {100 * m['dP']:+.2f} %   completed = {m['completed']}")
     print(f"  position error: RMSE = {m['rmse_pos_mm']:.3f} mm, e_max = {m['emax_pos_mm']:.3f} mm")
     print(f"  angle error:    RMSE = {m['rmse_angle_rad']:.5f} rad, e_max = {m['emax_angle_rad']:.5f} rad")
     print(f"  torque-violation ticks: {m['torque_violation_ticks']} of {m['ticks']} path ticks")

@@ -1,8 +1,8 @@
 //! The per-tick work of both nodes allocates nothing: the plant node's command check, step and state
 //! encoding, and the controller node's input assembly, control law, clamp and command and diagnostics
-//! encoding, in a closed loop of the paper's circle (its own test binary: the counting allocator sees every
-//! thread). What is outside: zenoh's put, which takes an owned copy of each payload, and the MCAP writer
-//! thread of `--record`.
+//! encoding, in a closed loop of the paper's circle (the counting allocator counts this thread's
+//! allocations). What is outside: zenoh's put, which takes an owned copy of each payload, and the MCAP
+//! writer thread of `--record`.
 
 use std::cell::Cell;
 use std::sync::Arc;
@@ -14,39 +14,17 @@ use tspvc_controller::controller::Controller;
 use tspvc_controller::model::{Data, Model};
 use tspvc_controller::paper;
 use tspvc_controller::plan::PlanConfig;
+use tspvc_controller::testing::{allocations, CountingAllocator};
 use tspvc_plant_sim::plant::{Plant, PlantConfig};
 use tspvc_plant_sim::run::{MetricsAccumulator, RunLimits};
 
-mod alloc_count {
-    use std::alloc::{GlobalAlloc, Layout, System};
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    pub struct Counting;
-    pub static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-    // SAFETY: forwards to the system allocator; counting is a relaxed atomic add.
-    unsafe impl GlobalAlloc for Counting {
-        unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-            // SAFETY: the caller's layout contract is passed on unchanged.
-            unsafe { System.alloc(l) }
-        }
-        unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-            // SAFETY: `p` was allocated by `System.alloc` with `l` (above).
-            unsafe { System.dealloc(p, l) }
-        }
-    }
-    pub fn now() -> usize {
-        ALLOCS.load(Ordering::Relaxed)
-    }
-}
-
 #[global_allocator]
-static GLOBAL: alloc_count::Counting = alloc_count::Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
-/// Runs `f` and adds the allocations it made to `total`.
+/// Runs `f` and adds the allocations it made (on this thread) to `total`.
 fn counted<T>(total: &Cell<usize>, f: impl FnOnce() -> T) -> T {
-    let before = alloc_count::now();
-    let r = f();
-    total.set(total.get() + alloc_count::now() - before);
+    let (n, r) = allocations(f);
+    total.set(total.get() + n);
     r
 }
 

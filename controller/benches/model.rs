@@ -28,6 +28,8 @@ fn bench(c: &mut Criterion) {
     let mut d = Data::new();
     let s = states();
     let mut g = c.benchmark_group("model");
+    g.warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
     macro_rules! cycle {
         ($name:literal, |$q:ident, $qd:ident, $qdd:ident| $body:expr) => {{
             let mut k = 0usize;
@@ -81,9 +83,5 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(2));
-    targets = bench
-}
+criterion_group!(benches, bench);
 criterion_main!(benches);

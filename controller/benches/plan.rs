@@ -15,7 +15,6 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use tspvc_controller::model::{Model, Vector7};
 use tspvc_controller::paper;
-use tspvc_controller::path::PathDescription;
 use tspvc_controller::plan::{Plan, PlanConfig};
 use tspvc_controller::topp::{self, ToppProblem};
 
@@ -62,6 +61,8 @@ fn bench(c: &mut Criterion) {
     );
 
     let mut g = c.benchmark_group("plan");
+    g.warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(3));
     g.bench_function("circle_ik_topp", |b| {
         b.iter(|| {
             Plan::new(
@@ -84,9 +85,5 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(3));
-    targets = bench
-}
+criterion_group!(benches, bench);
 criterion_main!(benches);

@@ -8,12 +8,8 @@ use tspvc_controller::config::{ControllerConfig, Nullspace};
 use tspvc_controller::controller::{Controller, Measurement, Phase};
 use tspvc_controller::model::*;
 use tspvc_controller::paper;
-use tspvc_controller::path::PathDescription;
 use tspvc_controller::plan::{Plan, PlanConfig};
-
-fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
-    Measurement::from_model(model, &mut Data::new(), q, dq)
-}
+use tspvc_controller::testing::measure;
 
 /// A controller advanced in closed loop to s = 0.6 (past the zero-inertia point) against the true model,
 /// integrated here by semi-implicit Euler with the torque clipped (the plant crate's RK4 is not a
@@ -57,6 +53,8 @@ fn bench(cr: &mut Criterion) {
     let plan = Arc::new(paper::plan(&Model::panda(), PlanConfig::default()).unwrap());
     let truth = Model::panda();
     let mut g = cr.benchmark_group("tick");
+    g.warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
     // The default look-ahead, and C3 without it (the paper's PVC: bounds of the current tick only).
     for (name, c, la) in [
         ("c1_pvc", Nullspace::Equilibrium, None),
@@ -90,9 +88,5 @@ fn bench(cr: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(2));
-    targets = bench
-}
+criterion_group!(benches, bench);
 criterion_main!(benches);

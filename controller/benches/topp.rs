@@ -30,6 +30,8 @@ fn bench(c: &mut Criterion) {
         assert_eq!(m.first_outside_limits(qi), None);
     }
     let mut g = c.benchmark_group("topp");
+    g.warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
     g.bench_function("coefficients", |b| {
         b.iter(|| torque_coefficients(&m, black_box(&q), black_box(&dq), black_box(&ddq)).unwrap())
     });
@@ -46,9 +48,5 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(2));
-    targets = bench
-}
+criterion_group!(benches, bench);
 criterion_main!(benches);

@@ -189,6 +189,9 @@ impl Default for ControllerConfig {
     }
 }
 
+/// The longest PVC look-ahead a configuration may ask for (ticks).
+pub const MAX_LOOKAHEAD_TICKS: usize = 1000;
+
 /// A configuration error, naming the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("controller configuration: {field}: {message}")]
@@ -281,10 +284,13 @@ impl ControllerConfig {
                 format!("must be in [0, 1], got {}", self.end_speed_fraction),
             ));
         }
-        if self.lookahead_ticks > 1000 {
+        if self.lookahead_ticks > MAX_LOOKAHEAD_TICKS {
             return Err(err(
                 "lookahead_ticks",
-                format!("must be at most 1000, got {}", self.lookahead_ticks),
+                format!(
+                    "must be at most {MAX_LOOKAHEAD_TICKS}, got {}",
+                    self.lookahead_ticks
+                ),
             ));
         }
         if self.dt > 0.1 {

@@ -12,12 +12,14 @@
 //! - [`approach`]: the joint-space move to the planned start against a plant that does not reset;
 //! - [`setup`]: one description of what to run (model, path, plan, controller, plant, run) with one override
 //!   layer; [`files`]: reading model, path and setup files;
-//! - [`paper`]: the paper's study as data (scenarios, gains, k_γ, the circle, the published tables).
+//! - [`paper`]: the paper's study as data (scenarios, gains, k_γ, the circle, the published tables);
+//! - [`testing`]: a counting allocator and deterministic inputs for tests of control loops.
 //!
 //! The equations and the one-tick algorithm the code follows: `docs/equations.md`.
 
 // NaN-aware comparisons such as `!(x > 0.0)` are deliberate: they treat NaN as failing the test.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+#![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod approach;
 pub mod config;
@@ -33,4 +35,5 @@ pub mod path;
 pub mod plan;
 pub mod setup;
 pub mod spline;
+pub mod testing;
 pub mod topp;

@@ -9,6 +9,7 @@ use tspvc_controller::model::*;
 use tspvc_controller::paper;
 use tspvc_controller::path::PathDescription;
 use tspvc_controller::plan::{Plan, PlanConfig};
+use tspvc_controller::testing::{measure, state_near};
 
 fn plan_on(length_scale: f64) -> Arc<Plan> {
     let model = Model::panda().perturbed(length_scale, 1.0).unwrap();
@@ -18,18 +19,6 @@ fn plan_on(length_scale: f64) -> Arc<Plan> {
 fn plan() -> Arc<Plan> {
     static P: OnceLock<Arc<Plan>> = OnceLock::new();
     P.get_or_init(|| plan_on(1.05)).clone()
-}
-
-fn measure(model: &Model, q: &Vector7, dq: &Vector7) -> Measurement {
-    Measurement::from_model(model, &mut Data::new(), q, dq)
-}
-
-/// A state near the planned joint path at s, perturbed, for closed-form checks.
-fn state_near(plan: &Plan, s: f64, k: usize) -> (Vector7, Vector7) {
-    let j = plan.joint_path.eval(s);
-    let wiggle = Vector7::from_fn(|i, _| 0.02 * ((i + 3 * k) as f64 * 1.7).sin());
-    let dq = Vector7::from_fn(|i, _| 0.3 * ((i * 5 + k) as f64 * 0.9).cos());
-    (j.q + wiggle, dq)
 }
 
 #[test]

@@ -1,27 +1,9 @@
 //! Properties of the model algorithms on random states, perturbations, and model-file checks.
 
 use tspvc_controller::model::*;
+use tspvc_controller::testing::Rng;
 
 /// A small deterministic generator (xorshift64*), so the tests need no RNG crate.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-    fn q(&mut self, m: &Model) -> Vector7 {
-        Vector7::from_fn(|i, _| self.range(m.limits.q_min[i], m.limits.q_max[i]))
-    }
-    fn v(&mut self, scale: f64) -> Vector7 {
-        Vector7::from_fn(|_, _| self.range(-scale, scale))
-    }
-}
-
 const STATES: usize = 200;
 
 #[test]

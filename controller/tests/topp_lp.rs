@@ -2,34 +2,9 @@
 //! against dense sampling, the Fourier–Motzkin projection and the u-range at fixed x against vertex
 //! enumeration.
 
+use tspvc_controller::testing::Rng;
 use tspvc_controller::topp::lp::EPS_SKIP;
 use tspvc_controller::topp::{interval, project_x, u_max_at, u_min_at, u_range_at, Row};
-
-/// A small deterministic generator (xorshift64*).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next()
-    }
-    fn int(&mut self, n: usize) -> usize {
-        ((self.next() * n as f64) as usize).min(n - 1)
-    }
-    /// A magnitude in [0.1, 1] with a random sign.
-    fn signed(&mut self) -> f64 {
-        let v = self.range(0.1, 1.0);
-        if self.next() < 0.5 {
-            -v
-        } else {
-            v
-        }
-    }
-}
 
 // ---------------------------------------------------------------------------------------------------
 // 1-D interval

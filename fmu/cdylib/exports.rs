@@ -9,6 +9,7 @@
 //! The contract of each function is the FMI 2.0 standard's.
 
 #![allow(non_snake_case, clippy::missing_safety_doc, clippy::too_many_arguments)]
+#![deny(unsafe_op_in_unsafe_fn, clippy::undocumented_unsafe_blocks)]
 
 use crate::Model;
 use tspvc_fmu::fmi2::api;
@@ -33,7 +34,9 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     nCategories: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
-    api::set_debug_logging::<Model>(c, loggingOn, nCategories, categories)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::set_debug_logging::<Model>(c, loggingOn, nCategories, categories) }
 }
 
 #[no_mangle]
@@ -47,20 +50,26 @@ pub unsafe extern "C" fn fmi2Instantiate(
     loggingOn: fmi2Boolean,
 ) -> fmi2Component {
     tspvc_fmu::fmi2::panic::install_quiet_hook();
-    api::instantiate::<Model>(
-        instanceName,
-        fmuType,
-        fmuGUID,
-        fmuResourceLocation,
-        functions,
-        visible,
-        loggingOn,
-    )
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe {
+        api::instantiate::<Model>(
+            instanceName,
+            fmuType,
+            fmuGUID,
+            fmuResourceLocation,
+            functions,
+            visible,
+            loggingOn,
+        )
+    }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
-    api::free_instance::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::free_instance::<Model>(c) }
 }
 
 #[no_mangle]
@@ -72,34 +81,46 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     stopTimeDefined: fmi2Boolean,
     stopTime: fmi2Real,
 ) -> fmi2Status {
-    api::setup_experiment::<Model>(
-        c,
-        toleranceDefined,
-        tolerance,
-        startTime,
-        stopTimeDefined,
-        stopTime,
-    )
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe {
+        api::setup_experiment::<Model>(
+            c,
+            toleranceDefined,
+            tolerance,
+            startTime,
+            stopTimeDefined,
+            stopTime,
+        )
+    }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
-    api::enter_initialization_mode::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::enter_initialization_mode::<Model>(c) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
-    api::exit_initialization_mode::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::exit_initialization_mode::<Model>(c) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
-    api::terminate::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::terminate::<Model>(c) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
-    api::reset::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::reset::<Model>(c) }
 }
 
 #[no_mangle]
@@ -109,7 +130,9 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    api::get_real::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_real::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -119,7 +142,9 @@ pub unsafe extern "C" fn fmi2GetInteger(
     nvr: usize,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    api::get_integer::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_integer::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -129,7 +154,9 @@ pub unsafe extern "C" fn fmi2GetBoolean(
     nvr: usize,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    api::get_boolean::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_boolean::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -139,7 +166,9 @@ pub unsafe extern "C" fn fmi2GetString(
     nvr: usize,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    api::get_string::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_string::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -149,7 +178,9 @@ pub unsafe extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const fmi2Real,
 ) -> fmi2Status {
-    api::set_real::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::set_real::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -159,7 +190,9 @@ pub unsafe extern "C" fn fmi2SetInteger(
     nvr: usize,
     value: *const fmi2Integer,
 ) -> fmi2Status {
-    api::set_integer::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::set_integer::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -169,7 +202,9 @@ pub unsafe extern "C" fn fmi2SetBoolean(
     nvr: usize,
     value: *const fmi2Boolean,
 ) -> fmi2Status {
-    api::set_boolean::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::set_boolean::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -179,7 +214,9 @@ pub unsafe extern "C" fn fmi2SetString(
     nvr: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
-    api::set_string::<Model>(c, vr, nvr, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::set_string::<Model>(c, vr, nvr, value) }
 }
 
 #[no_mangle]
@@ -187,12 +224,16 @@ pub unsafe extern "C" fn fmi2GetFMUstate(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    api::get_fmu_state::<Model>(c, FMUstate)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_fmu_state::<Model>(c, FMUstate) }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> fmi2Status {
-    api::set_fmu_state::<Model>(c, FMUstate)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::set_fmu_state::<Model>(c, FMUstate) }
 }
 
 #[no_mangle]
@@ -200,7 +241,9 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(
     c: fmi2Component,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    api::free_fmu_state::<Model>(c, FMUstate)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::free_fmu_state::<Model>(c, FMUstate) }
 }
 
 #[no_mangle]
@@ -209,7 +252,9 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
     FMUstate: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
-    api::serialized_fmu_state_size::<Model>(c, FMUstate, size)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::serialized_fmu_state_size::<Model>(c, FMUstate, size) }
 }
 
 #[no_mangle]
@@ -219,7 +264,9 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     serializedState: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
-    api::serialize_fmu_state::<Model>(c, FMUstate, serializedState, size)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::serialize_fmu_state::<Model>(c, FMUstate, serializedState, size) }
 }
 
 #[no_mangle]
@@ -229,7 +276,9 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
     size: usize,
     FMUstate: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    api::deserialize_fmu_state::<Model>(c, serializedState, size, FMUstate)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::deserialize_fmu_state::<Model>(c, serializedState, size, FMUstate) }
 }
 
 #[no_mangle]
@@ -250,7 +299,9 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
         dvKnown,
         dvUnknown,
     );
-    api::get_directional_derivative::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_directional_derivative::<Model>(c) }
 }
 
 // --- Co-Simulation functions ---------------------------------------------------------------------------------
@@ -264,7 +315,9 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
     value: *const fmi2Real,
 ) -> fmi2Status {
     let _ = (vr, nvr, order, value);
-    api::set_real_input_derivatives::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::set_real_input_derivatives::<Model>(c) }
 }
 
 #[no_mangle]
@@ -276,7 +329,9 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     let _ = (vr, nvr, order, value);
-    api::get_real_output_derivatives::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_real_output_derivatives::<Model>(c) }
 }
 
 #[no_mangle]
@@ -286,17 +341,23 @@ pub unsafe extern "C" fn fmi2DoStep(
     communicationStepSize: fmi2Real,
     noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
 ) -> fmi2Status {
-    api::do_step::<Model>(
-        c,
-        currentCommunicationPoint,
-        communicationStepSize,
-        noSetFMUStatePriorToCurrentPoint,
-    )
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe {
+        api::do_step::<Model>(
+            c,
+            currentCommunicationPoint,
+            communicationStepSize,
+            noSetFMUStatePriorToCurrentPoint,
+        )
+    }
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
-    api::cancel_step::<Model>(c)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::cancel_step::<Model>(c) }
 }
 
 #[no_mangle]
@@ -305,7 +366,9 @@ pub unsafe extern "C" fn fmi2GetStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Status,
 ) -> fmi2Status {
-    api::get_status::<Model>(c, s, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_status::<Model>(c, s, value) }
 }
 
 #[no_mangle]
@@ -314,7 +377,9 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Real,
 ) -> fmi2Status {
-    api::get_real_status::<Model>(c, s, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_real_status::<Model>(c, s, value) }
 }
 
 #[no_mangle]
@@ -323,7 +388,9 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    api::get_integer_status::<Model>(c, s, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_integer_status::<Model>(c, s, value) }
 }
 
 #[no_mangle]
@@ -332,7 +399,9 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
     s: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    api::get_boolean_status::<Model>(c, s, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_boolean_status::<Model>(c, s, value) }
 }
 
 #[no_mangle]
@@ -341,5 +410,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     s: fmi2StatusKind,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    api::get_string_status::<Model>(c, s, value)
+    // SAFETY: the caller (the FMI importer) keeps the FMI 2.0 contract of this function, which is
+    // the contract of the `api` function it forwards to.
+    unsafe { api::get_string_status::<Model>(c, s, value) }
 }

@@ -5,52 +5,43 @@
 //!   the resource URI, and the 34 functions generic over the model ([`fmi2::api`]);
 //! - [`variables`] and [`xml`]: a model's variable table, the single source of `modelDescription.xml` and
 //!   of the value references the layer resolves;
-//! - [`model`]: what a model implements ([`model::FmuModel`]);
+//! - [`model`]: what a model implements ([`model::FmuModel`]); [`error`]: the one error type of the layer
+//!   and the models ([`FmuError`]);
 //! - [`controller`]: `tspvc_controller`, the TS-PVC controller (plans at `fmi2ExitInitializationMode`,
-//!   one controller tick per `fmi2DoStep`);
-//! - [`plant`]: `panda_plant`, the simulated Panda of `tspvc_sim::plant`.
+//!   one controller tick per `fmi2DoStep`; its parameters are the project's setup);
+//! - [`plant`]: `panda_plant`, the simulated Panda of `tspvc_plant_sim::plant`.
 //!
 //! The FMU binaries are the cdylib example targets `tspvc_controller` and `panda_plant` (`fmu/cdylib/`): each
 //! names its model and includes `cdylib/exports.rs`, the 34 `#[no_mangle]` functions. `scripts/build-fmus.sh`
-//! packages them as `target/fmu/<modelIdentifier>.fmu`.
+//! packages them as `target/fmu/<modelIdentifier>.fmu`. The reference page: `docs/fmu.md`.
 
 // NaN-aware comparisons such as `!(x > 0.0)` are deliberate: they treat NaN as failing the test.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Every unsafe operation is in an `unsafe` block of its own with the reason it is sound.
+#![deny(unsafe_op_in_unsafe_fn, clippy::undocumented_unsafe_blocks)]
 
 pub mod controller;
+pub mod error;
 pub mod fmi2;
 pub mod model;
 pub mod plant;
-pub mod quat;
 pub mod variables;
 pub mod xml;
 
-use std::path::{Path, PathBuf};
-use tspvc::model::Model;
+pub use error::FmuError;
+
+use std::path::Path;
+use tspvc_controller::files;
+use tspvc_controller::model::Model;
 
 /// The file name of the bundled Panda model inside an FMU's `resources/` folder.
 pub const PANDA_RESOURCE: &str = "panda.toml";
 
 /// The nominal robot model: `file` when given, else `resources/panda.toml` when the importer gave the
 /// resources folder, else the copy built into the binary (the same file).
-pub fn load_nominal(file: Option<&Path>, resources: Option<&Path>) -> Result<Model, String> {
-    let path: Option<PathBuf> = match (file, resources) {
-        (Some(f), _) => Some(f.to_path_buf()),
-        (None, Some(r)) => Some(r.join(PANDA_RESOURCE)),
-        (None, None) => None,
-    };
-    match path {
-        Some(p) => Model::from_file(&p).map_err(|e| {
-            let mut msg = e.to_string();
-            let mut src = std::error::Error::source(&e);
-            while let Some(s) = src {
-                msg.push_str(&format!(": {s}"));
-                src = s.source();
-            }
-            msg
-        }),
-        None => Ok(Model::panda()),
-    }
+pub fn load_nominal(file: Option<&Path>, resources: Option<&Path>) -> Result<Model, FmuError> {
+    let bundled = resources.map(|r| r.join(PANDA_RESOURCE));
+    Ok(files::read_model_or_panda(file.or(bundled.as_deref()))?)
 }
 
 /// ±inf as ±1e300 (FMI values must be finite for most importers' plots and CSV files).

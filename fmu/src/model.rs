@@ -2,6 +2,7 @@
 //! initialisation and the step. Everything about the FMI protocol (states, checks, value references, strings,
 //! logging, panics) is the layer's; a model is only its data and maths, as in the Reference FMUs' `model.c`.
 
+use crate::error::FmuError;
 use crate::fmi2::log::Logger;
 use crate::fmi2::State;
 use crate::variables::Variable;
@@ -10,14 +11,13 @@ use std::path::Path;
 /// The fixed facts of a model, written to `modelDescription.xml`.
 #[derive(Clone, Copy, Debug)]
 pub struct ModelInfo {
-    /// `modelIdentifier`: also the shared object's file name (`binaries/linux64/<id>.so`).
+    /// `modelIdentifier`, also the `modelName` and the shared object's file name
+    /// (`binaries/linux64/<id>.so`).
     pub model_identifier: &'static str,
-    pub model_name: &'static str,
     pub description: &'static str,
     /// `canHandleVariableCommunicationStepSize`.
     pub variable_step: bool,
-    /// `<DefaultExperiment startTime stopTime stepSize>`.
-    pub default_start: f64,
+    /// `<DefaultExperiment startTime="0" stopTime stepSize>`.
     pub default_stop: f64,
     pub default_step: f64,
 }
@@ -38,7 +38,7 @@ pub enum StepOk {
     Warning(String),
 }
 
-/// A model on the generic layer. Errors are messages: the layer logs them (category `logStatusError`,
+/// A model on the generic layer. Errors are [`FmuError`]s: the layer logs them (category `logStatusError`,
 /// prefixed with the function name), returns `fmi2Error` and puts the instance in its Error state.
 ///
 /// Keys passed to the accessors come from the model's own table and have been checked by the layer for
@@ -55,31 +55,31 @@ pub trait FmuModel: Clone + 'static {
     /// A model with every parameter and input at its start value (at `fmi2Instantiate` and `fmi2Reset`).
     fn new() -> Self;
 
-    fn get_real(&mut self, key: Self::Key, ctx: &Ctx) -> Result<f64, String>;
-    fn set_real(&mut self, key: Self::Key, value: f64, ctx: &Ctx) -> Result<(), String>;
+    fn get_real(&mut self, key: Self::Key, ctx: &Ctx) -> Result<f64, FmuError>;
+    fn set_real(&mut self, key: Self::Key, value: f64, ctx: &Ctx) -> Result<(), FmuError>;
 
-    fn get_integer(&mut self, key: Self::Key, _ctx: &Ctx) -> Result<i32, String> {
-        Err(format!("{key:?} has no Integer value"))
+    fn get_integer(&mut self, key: Self::Key, _ctx: &Ctx) -> Result<i32, FmuError> {
+        Err(FmuError::not_of_type(key, "Integer"))
     }
-    fn set_integer(&mut self, key: Self::Key, _value: i32, _ctx: &Ctx) -> Result<(), String> {
-        Err(format!("{key:?} has no Integer value"))
+    fn set_integer(&mut self, key: Self::Key, _value: i32, _ctx: &Ctx) -> Result<(), FmuError> {
+        Err(FmuError::not_of_type(key, "Integer"))
     }
-    fn get_boolean(&mut self, key: Self::Key, _ctx: &Ctx) -> Result<bool, String> {
-        Err(format!("{key:?} has no Boolean value"))
+    fn get_boolean(&mut self, key: Self::Key, _ctx: &Ctx) -> Result<bool, FmuError> {
+        Err(FmuError::not_of_type(key, "Boolean"))
     }
-    fn set_boolean(&mut self, key: Self::Key, _value: bool, _ctx: &Ctx) -> Result<(), String> {
-        Err(format!("{key:?} has no Boolean value"))
+    fn set_boolean(&mut self, key: Self::Key, _value: bool, _ctx: &Ctx) -> Result<(), FmuError> {
+        Err(FmuError::not_of_type(key, "Boolean"))
     }
-    fn get_string(&mut self, key: Self::Key, _ctx: &Ctx) -> Result<String, String> {
-        Err(format!("{key:?} has no String value"))
+    fn get_string(&mut self, key: Self::Key, _ctx: &Ctx) -> Result<String, FmuError> {
+        Err(FmuError::not_of_type(key, "String"))
     }
-    fn set_string(&mut self, key: Self::Key, _value: &str, _ctx: &Ctx) -> Result<(), String> {
-        Err(format!("{key:?} has no String value"))
+    fn set_string(&mut self, key: Self::Key, _value: &str, _ctx: &Ctx) -> Result<(), FmuError> {
+        Err(FmuError::not_of_type(key, "String"))
     }
 
     /// `fmi2ExitInitializationMode`: build whatever the parameters describe.
-    fn initialize(&mut self, ctx: &Ctx) -> Result<(), String>;
+    fn initialize(&mut self, ctx: &Ctx) -> Result<(), FmuError>;
 
     /// `fmi2DoStep(t, h)`, after the layer checked t against the previous step and the stop time and h > 0.
-    fn do_step(&mut self, t: f64, h: f64, ctx: &Ctx) -> Result<StepOk, String>;
+    fn do_step(&mut self, t: f64, h: f64, ctx: &Ctx) -> Result<StepOk, FmuError>;
 }

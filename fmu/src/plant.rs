@@ -1,4 +1,4 @@
-//! The `panda_plant` FMU: the simulated Panda of [`tspvc_sim::plant`] (forward dynamics, RK4, actuator
+//! The `panda_plant` FMU: the simulated Panda of [`tspvc_plant_sim::plant`] (forward dynamics, RK4, actuator
 //! saturation, optional friction), with the controller FMU's names for its signals so that a master wires
 //! outputs to inputs by name.
 //!
@@ -6,13 +6,13 @@
 //! [t, t + h] with ceil(h / `integrator_step`) RK4 steps of equal length, then publishes the state at t + h
 //! and `tau_applied`. h may vary from step to step. Outputs in Initialization Mode are those of `q0`, `dq0`.
 
+use crate::error::FmuError;
+use crate::load_nominal;
 use crate::model::{Ctx, FmuModel, ModelInfo, StepOk};
 use crate::variables::*;
-use crate::{load_nominal, quat};
-use tspvc::controller::Measurement;
-use tspvc::ik::PANDA_QR;
-use tspvc::model::{Model, Vector7, NJ};
-use tspvc_sim::plant::{Plant, PlantConfig};
+use tspvc_controller::geometry;
+use tspvc_controller::model::{Model, Vector7, NJ};
+use tspvc_plant_sim::plant::{Plant, PlantConfig};
 
 /// The variables of the plant FMU.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,18 +48,18 @@ struct Outputs {
 }
 
 impl Outputs {
-    fn of(plant: &mut Plant) -> Outputs {
-        let m: Measurement = plant.measure();
-        let tcp = m.tcp.expect("the plant always measures its TCP");
-        Outputs {
+    fn of(plant: &mut Plant) -> Result<Outputs, FmuError> {
+        let m = plant.measure();
+        let tcp = m.tcp.ok_or(FmuError::NoTcp)?;
+        Ok(Outputs {
             q: std::array::from_fn(|i| m.q[i]),
             dq: std::array::from_fn(|i| m.dq[i]),
             p_e: [tcp.p.x, tcp.p.y, tcp.p.z],
-            quat_e: quat::wxyz(&tcp.r),
+            quat_e: geometry::wxyz(&tcp.r),
             v_e: [tcp.v.x, tcp.v.y, tcp.v.z],
             w_e: [tcp.w.x, tcp.w.y, tcp.w.z],
             tau_applied: std::array::from_fn(|i| plant.tau_applied[i]),
-        }
+        })
     }
 }
 
@@ -99,33 +99,35 @@ impl PlantFmu {
         }
     }
 
-    fn nominal(&self, ctx: &Ctx) -> Result<Model, String> {
+    /// The robot the plant simulates: `resources/panda.toml` (else the bundled Panda) with the parameter
+    /// `tcp_offset` when set.
+    fn nominal(&self, ctx: &Ctx) -> Result<Model, FmuError> {
         let m = load_nominal(None, ctx.resources)?;
-        match self.tcp_offset {
+        Ok(match self.tcp_offset {
             Some(off) => {
                 let mut d = m.description.clone();
                 d.tcp_offset = off;
-                Model::from_description(d, "parameter tcp_offset").map_err(|e| e.to_string())
+                Model::from_description(d, "parameter tcp_offset")?
             }
-            None => Ok(m),
-        }
+            None => m,
+        })
     }
 
-    fn ensure_sim(&mut self, ctx: &Ctx) -> Result<&mut Sim, String> {
+    /// The simulation, built now unless already done for the current parameters.
+    fn sim(&mut self, ctx: &Ctx) -> Result<&mut Sim, FmuError> {
         if self.sim.is_none() {
             let nominal = self.nominal(ctx)?;
             let cfg = self.config(self.integrator_step, 1);
-            let mut plant =
-                Plant::new(&nominal, cfg, Vector7::from(self.q0)).map_err(|e| e.to_string())?;
+            let mut plant = Plant::new(&nominal, cfg, Vector7::from(self.q0))?;
             plant.dq = Vector7::from(self.dq0);
-            let out = Outputs::of(&mut plant);
+            let out = Outputs::of(&mut plant)?;
             self.sim = Some(Sim {
                 nominal,
                 plant,
                 out,
             });
         }
-        Ok(self.sim.as_mut().expect("built above"))
+        self.sim.as_mut().ok_or(FmuError::NotInitialised("plant"))
     }
 }
 
@@ -135,12 +137,10 @@ impl FmuModel for PlantFmu {
     fn info() -> ModelInfo {
         ModelInfo {
             model_identifier: "panda_plant",
-            model_name: "panda_plant",
             description:
                 "Simulated Franka Emika Panda: rigid-body forward dynamics (Gaz et al. 2019 \
                           parameters), RK4 with the torque held over each step, actuator saturation",
             variable_step: true,
-            default_start: 0.0,
             default_stop: 3.0,
             default_step: PlantConfig::default().dt,
         }
@@ -148,15 +148,16 @@ impl FmuModel for PlantFmu {
 
     fn variables() -> Vec<Variable<Key>> {
         let d = PlantConfig::default();
-        let tcp = Model::panda().description.tcp_offset;
+        let panda = Model::panda();
+        let tcp = panda.description.tcp_offset;
         let mut t = Table::new();
         t.reals(
             "q0",
             NJ,
             Key::Q0,
             PARAMETER.unit("rad"),
-            Some(&PANDA_QR),
-            "Initial joint position (default: the ready pose qr)",
+            Some(panda.ready.as_slice()),
+            "Initial joint position (default: the ready pose of the bundled model)",
         )
         .reals(
             "dq0",
@@ -271,7 +272,7 @@ impl FmuModel for PlantFmu {
     fn new() -> Self {
         let d = PlantConfig::default();
         PlantFmu {
-            q0: PANDA_QR,
+            q0: std::array::from_fn(|i| Model::panda().ready[i]),
             dq0: [0.0; NJ],
             mass_scale: d.mass_scale,
             length_scale: d.length_scale,
@@ -284,7 +285,7 @@ impl FmuModel for PlantFmu {
         }
     }
 
-    fn get_real(&mut self, key: Key, ctx: &Ctx) -> Result<f64, String> {
+    fn get_real(&mut self, key: Key, ctx: &Ctx) -> Result<f64, FmuError> {
         use Key::*;
         match key {
             Q0(i) => return Ok(self.q0[i]),
@@ -296,12 +297,12 @@ impl FmuModel for PlantFmu {
             TcpOffset => {
                 return match self.tcp_offset {
                     Some(v) => Ok(v),
-                    None => Ok(load_nominal(None, ctx.resources)?.description.tcp_offset),
+                    None => Ok(self.nominal(ctx)?.description.tcp_offset),
                 }
             }
             _ => {}
         }
-        let o = &self.ensure_sim(ctx)?.out;
+        let o = &self.sim(ctx)?.out;
         Ok(match key {
             Q(i) => o.q[i],
             Dq(i) => o.dq[i],
@@ -310,21 +311,21 @@ impl FmuModel for PlantFmu {
             Ve(i) => o.v_e[i],
             We(i) => o.w_e[i],
             TauApplied(i) => o.tau_applied[i],
-            other => return Err(format!("{other:?} is not a Real variable")),
+            other => return Err(FmuError::not_of_type(other, "Real")),
         })
     }
 
-    fn set_real(&mut self, key: Key, v: f64, _ctx: &Ctx) -> Result<(), String> {
+    fn set_real(&mut self, key: Key, v: f64, _ctx: &Ctx) -> Result<(), FmuError> {
         use Key::*;
         if let Tau(i) = key {
             self.tau[i] = v;
             return Ok(());
         }
-        let positive = |name: &str| {
+        let positive = |name: &'static str| {
             if v > 0.0 {
                 Ok(v)
             } else {
-                Err(format!("{name} must be positive, got {v}"))
+                Err(FmuError::NotPositive { name, got: v })
             }
         };
         match key {
@@ -334,32 +335,32 @@ impl FmuModel for PlantFmu {
             LengthScale => self.length_scale = positive("length_scale")?,
             IntegratorStep => self.integrator_step = positive("integrator_step")?,
             TcpOffset => self.tcp_offset = Some(v),
-            other => return Err(format!("{other:?} cannot be set")),
+            other => return Err(FmuError::read_only(other)),
         }
         self.sim = None;
         Ok(())
     }
 
-    fn get_boolean(&mut self, key: Key, _ctx: &Ctx) -> Result<bool, String> {
+    fn get_boolean(&mut self, key: Key, _ctx: &Ctx) -> Result<bool, FmuError> {
         match key {
             Key::SaturateTorque => Ok(self.saturate_torque),
             Key::Friction => Ok(self.friction),
-            other => Err(format!("{other:?} is not a Boolean variable")),
+            other => Err(FmuError::not_of_type(other, "Boolean")),
         }
     }
 
-    fn set_boolean(&mut self, key: Key, v: bool, _ctx: &Ctx) -> Result<(), String> {
+    fn set_boolean(&mut self, key: Key, v: bool, _ctx: &Ctx) -> Result<(), FmuError> {
         match key {
             Key::SaturateTorque => self.saturate_torque = v,
             Key::Friction => self.friction = v,
-            other => return Err(format!("{other:?} cannot be set")),
+            other => return Err(FmuError::read_only(other)),
         }
         self.sim = None;
         Ok(())
     }
 
-    fn initialize(&mut self, ctx: &Ctx) -> Result<(), String> {
-        self.ensure_sim(ctx)?;
+    fn initialize(&mut self, ctx: &Ctx) -> Result<(), FmuError> {
+        self.sim(ctx)?;
         ctx.log.event(|| {
             format!(
                 "fmi2ExitInitializationMode: plant ready at q0 = {:?}, masses x {}, lengths x {}",
@@ -369,23 +370,25 @@ impl FmuModel for PlantFmu {
         Ok(())
     }
 
-    fn do_step(&mut self, t: f64, h: f64, _ctx: &Ctx) -> Result<StepOk, String> {
+    fn do_step(&mut self, t: f64, h: f64, _ctx: &Ctx) -> Result<StepOk, FmuError> {
         let substeps = ((h / self.integrator_step) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
         let cfg = self.config(h, substeps);
         let tau = Vector7::from(self.tau);
-        let sim = self.sim.as_mut().ok_or("the plant is not initialised")?;
+        let sim = self.sim.as_mut().ok_or(FmuError::NotInitialised("plant"))?;
         let c = sim.plant.config();
         if c.dt != h || c.substeps != substeps {
             // Another step size: the same robot and state with another integration step.
             let old = &sim.plant;
-            let mut p = Plant::new(&sim.nominal, cfg, old.q).map_err(|e| e.to_string())?;
+            let mut p = Plant::new(&sim.nominal, cfg, old.q)?;
             p.dq = old.dq;
             p.tau_applied = old.tau_applied;
             p.counters = old.counters;
             sim.plant = p;
         }
-        sim.plant.step(&tau).map_err(|e| format!("t = {t}: {e}"))?;
-        sim.out = Outputs::of(&mut sim.plant);
+        sim.plant
+            .step(&tau)
+            .map_err(|source| FmuError::PlantStep { t, source })?;
+        sim.out = Outputs::of(&mut sim.plant)?;
         Ok(StepOk::Ok)
     }
 }

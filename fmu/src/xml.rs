@@ -109,7 +109,7 @@ pub fn render<K>(info: &ModelInfo, vars: &[Variable<K>], guid: &str) -> String {
   generationTool="tspvc-fmu {}"
   variableNamingConvention="structured"
   numberOfEventIndicators="0">"#,
-        escape(info.model_name),
+        escape(info.model_identifier),
         escape(guid),
         escape(info.description),
         env!("CARGO_PKG_VERSION"),
@@ -166,8 +166,7 @@ pub fn render<K>(info: &ModelInfo, vars: &[Variable<K>], guid: &str) -> String {
     let _ = writeln!(x, "  </LogCategories>");
     let _ = writeln!(
         x,
-        "  <DefaultExperiment startTime=\"{}\" stopTime=\"{}\" stepSize=\"{}\"/>",
-        real(info.default_start),
+        "  <DefaultExperiment startTime=\"0\" stopTime=\"{}\" stepSize=\"{}\"/>",
         real(info.default_stop),
         real(info.default_step)
     );

@@ -10,6 +10,8 @@ fn bench(c: &mut Criterion) {
     let q0 = Vector7::from_column_slice(&[0.2, 0.1, -0.5, -1.9, 0.8, 1.7, -0.5]);
     let mut plant = Plant::new(&nominal, PlantConfig::default(), q0).unwrap();
     let mut g = c.benchmark_group("plant");
+    g.warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
     let tau = Vector7::from_column_slice(&[1.0, -25.0, 0.5, 20.0, 0.2, 1.5, 0.0]);
     g.bench_function("step", |b| {
         b.iter(|| {
@@ -21,9 +23,5 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group! {
-    name = benches;
-    config = Criterion::default().warm_up_time(std::time::Duration::from_millis(500)).measurement_time(std::time::Duration::from_secs(2));
-    targets = bench
-}
+criterion_group!(benches, bench);
 criterion_main!(benches);

@@ -8,12 +8,14 @@
 //! `cargo bench -p tspvc-tests --bench fmu_tick` (needs `scripts/build-fmus.sh`); `tests/bench_fmu.sh`
 //! runs it with the fmpy co-simulation and prints the ratios.
 
+#![deny(unsafe_op_in_unsafe_fn, clippy::undocumented_unsafe_blocks)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
-use tspvc::controller::{Controller, Measurement};
-use tspvc::model::{Vector7, NJ};
-use tspvc_sim::plant::Plant;
+use tspvc_controller::controller::{Controller, Measurement};
+use tspvc_controller::model::{Vector7, NJ};
+use tspvc_plant_sim::plant::Plant;
 use tspvc_tests::host::{Fmu, OK};
 use tspvc_tests::paths::{fmu, CONTROLLER};
 use tspvc_tests::reference::{
@@ -67,7 +69,7 @@ fn bench(c: &mut Criterion) {
     let mut start = std::ptr::null_mut();
     assert_eq!(inst.get_fmu_state(&mut start), OK);
     let (u, tau_vr) = (measurement_vrs(&f), f.vrs("tau", NJ));
-    let (api, comp) = (f.api, inst.c);
+    let (api, comp) = (*f.api(), inst.component());
     let h = sc.ctrl.dt;
     g.bench_function("fmu_c_abi", |b| {
         b.iter_custom(|iters| {
@@ -75,7 +77,8 @@ fn bench(c: &mut Criterion) {
             let mut left = iters as usize;
             let mut tau = [0.0; NJ];
             while left > 0 {
-                assert_eq!(inst.set_fmu_state(start), OK);
+                // SAFETY: the state this instance's FMU returned above, freed only at the end.
+                assert_eq!(unsafe { inst.set_fmu_state(start) }, OK);
                 let k = left.min(n);
                 let mut t = 0.0;
                 let t0 = Instant::now();
@@ -98,10 +101,12 @@ fn bench(c: &mut Criterion) {
     // The breakdown of the FMU tick: the two data transfers alone.
     g.bench_function("fmu_set_27_inputs", |b| {
         let y = ys[n / 2];
+        // SAFETY: a live instance and arrays of the sizes passed.
         b.iter(|| unsafe { black_box((api.fmi2SetReal)(comp, u.as_ptr(), u.len(), y.as_ptr())) })
     });
     g.bench_function("fmu_get_7_torques", |b| {
         let mut tau = [0.0; NJ];
+        // SAFETY: a live instance and arrays of the sizes passed.
         b.iter(|| unsafe {
             black_box((api.fmi2GetReal)(
                 comp,
@@ -113,7 +118,8 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
     // The FMU ran the same ticks as the library: check the last torque of one full replay.
-    assert_eq!(inst.set_fmu_state(start), OK);
+    // SAFETY: the state this instance's FMU returned above, not freed yet.
+    assert_eq!(unsafe { inst.set_fmu_state(start) }, OK);
     let mut ctrl = pristine.clone();
     let mut t = 0.0;
     let mut d = 0.0f64;
@@ -129,7 +135,8 @@ fn bench(c: &mut Criterion) {
         d < 1e-9,
         "the FMU's torques differ from the library's by {d:e}"
     );
-    assert_eq!(inst.free_fmu_state(&mut start), OK);
+    // SAFETY: the same state, freed once.
+    assert_eq!(unsafe { inst.free_fmu_state(&mut start) }, OK);
 }
 
 criterion_group!(benches, bench);

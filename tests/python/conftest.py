@@ -1,5 +1,5 @@
 """Fixtures of the Python cross-checks (run from the repo root: `.venv/bin/python -m pytest -q tests/python`,
-after `cargo build --release -p tspvc-plant-sim --bin tspvc`).
+after `cargo build --release -p tspvc-app --bin tspvc`).
 
 Nothing is skipped: a missing binary, a missing Python package or a missing toppra dump is a test failure
 with a message saying what to run.
@@ -20,7 +20,8 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:  # the helpers module, whatever pytest's import mode
     sys.path.insert(0, str(HERE))
 
-BUILD_HINT = "cargo build --release -p tspvc-plant-sim --bin tspvc"
+BUILD_HINT = "cargo build --release -p tspvc-app --bin tspvc"
+FMU_IDS = ("tspvc_controller", "panda_plant")
 DUMP_HINT = "cargo test --release -p tspvc-controller --test topp_arm"
 SCHEMES = ("collocation", "interpolation")
 
@@ -56,6 +57,21 @@ def repo_root() -> Path:
         if not (root / must).is_file():
             pytest.fail(f"repo root {root} does not look like the tspvc workspace: {must} is missing")
     return root
+
+
+@pytest.fixture(scope="session")
+def fmus(repo_root: Path) -> dict:
+    """{modelIdentifier: path of the .fmu}; runs scripts/build-fmus.sh when one is missing."""
+    paths = {i: _target_dir(repo_root) / "fmu" / f"{i}.fmu" for i in FMU_IDS}
+    if not all(p.is_file() for p in paths.values()):
+        r = subprocess.run(["bash", "scripts/build-fmus.sh"], cwd=repo_root, capture_output=True,
+                           text=True, timeout=3600)
+        if r.returncode != 0:
+            pytest.fail(f"scripts/build-fmus.sh failed:\n{r.stderr[-4000:]}", pytrace=False)
+    missing = [str(p) for p in paths.values() if not p.is_file()]
+    if missing:
+        pytest.fail(f"{missing} missing after scripts/build-fmus.sh", pytrace=False)
+    return paths
 
 
 @pytest.fixture(scope="session")

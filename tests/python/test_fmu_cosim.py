@@ -1,6 +1,6 @@
 """fmpy co-simulates tspvc_controller.fmu against panda_plant.fmu (examples/cosim_fmpy.py) and must
 reproduce the in-process run of the study — Controller 3 + PVC, scenario 1 — within 1e-9 N m on every
-torque sample, with the same metrics. The reference comes from `tspvc_sim::run::run` through the Rust
+torque sample, with the same metrics. The reference comes from `tspvc_plant_sim::run::run` through the Rust
 binary `fmu-reference` of the tests crate (the one `cargo test --workspace --release` built, or built and run
 here with cargo when it is missing or older than a source).
 
@@ -21,25 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-IDS = ("tspvc_controller", "panda_plant")
 TOL = 1e-9
-
-
-def _target(root: Path) -> Path:
-    t = os.environ.get("CARGO_TARGET_DIR")
-    return (Path(t) if Path(t).is_absolute() else root / t) if t else root / "target"
-
-
-@pytest.fixture(scope="session")
-def fmus(repo_root: Path) -> dict:
-    """{modelIdentifier: path of the .fmu}; runs scripts/build-fmus.sh when one is missing."""
-    paths = {i: _target(repo_root) / "fmu" / f"{i}.fmu" for i in IDS}
-    if not all(p.is_file() for p in paths.values()):
-        r = subprocess.run(["bash", "scripts/build-fmus.sh"], cwd=repo_root, capture_output=True,
-                           text=True, timeout=3600)
-        if r.returncode != 0:
-            pytest.fail(f"scripts/build-fmus.sh failed:\n{r.stderr[-4000:]}", pytrace=False)
-    return paths
 
 
 @pytest.fixture(scope="session")
@@ -49,9 +31,9 @@ def reference(repo_root: Path, tmp_path_factory) -> dict:
     # `cargo test --workspace --release` (scripts/test.sh) has built the binary with the workspace's feature
     # set; `cargo run -p tspvc-tests` would resolve the features of that package alone and rebuild the
     # dependencies (minutes on a fresh clone). Use the built one unless a source is newer than it.
-    from conftest import _newer_sources  # the dep-info check of the tspvc binary fixture
+    from conftest import _newer_sources, _target_dir  # the dep-info check of the tspvc binary fixture
 
-    exe = _target(repo_root) / "release" / "fmu-reference"
+    exe = _target_dir(repo_root) / "release" / "fmu-reference"
     if exe.is_file() and os.access(exe, os.X_OK) and _newer_sources(exe) is None:
         cmd = [str(exe), "--out", str(out)]
     else:
@@ -93,7 +75,7 @@ def test_fmpy_cosimulation_reproduces_the_in_process_run(fmpy_run, reference):
 def test_the_metrics_are_the_in_process_runs(cosim, fmpy_run, reference):
     m, r = cosim.metrics(fmpy_run), reference["metrics"]
     assert m["completed"] and r["completed"]
-    for k in ["t", "dp", "rmse_pos_mm", "emax_pos_mm", "rmse_angle_rad", "emax_angle_rad", "min_gamma"]:
+    for k in ["T", "dP", "rmse_pos_mm", "emax_pos_mm", "rmse_angle_rad", "emax_angle_rad", "min_gamma"]:
         assert m[k] == pytest.approx(r[k], rel=1e-9, abs=1e-12), k
     for k in ["torque_violation_ticks", "ticks", "settle_ticks"]:
         assert m[k] == r[k], k

@@ -5,34 +5,13 @@ the issue asks for (names, causalities, the structured naming convention, the ca
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-IDS = ("tspvc_controller", "panda_plant")
-
-
-def _target(root: Path) -> Path:
-    t = os.environ.get("CARGO_TARGET_DIR")
-    return (Path(t) if Path(t).is_absolute() else root / t) if t else root / "target"
-
-
-@pytest.fixture(scope="session")
-def fmus(repo_root: Path) -> dict:
-    """{modelIdentifier: path of the .fmu}; runs scripts/build-fmus.sh when one is missing."""
-    paths = {i: _target(repo_root) / "fmu" / f"{i}.fmu" for i in IDS}
-    if not all(p.is_file() for p in paths.values()):
-        r = subprocess.run(["bash", "scripts/build-fmus.sh"], cwd=repo_root, capture_output=True,
-                           text=True, timeout=3600)
-        if r.returncode != 0:
-            pytest.fail(f"scripts/build-fmus.sh failed:\n{r.stderr[-4000:]}", pytrace=False)
-    missing = [str(p) for p in paths.values() if not p.is_file()]
-    if missing:
-        pytest.fail(f"{missing} missing after scripts/build-fmus.sh", pytrace=False)
-    return paths
+from conftest import FMU_IDS as IDS
 
 
 def fmpy_cli(*args: str) -> subprocess.CompletedProcess:

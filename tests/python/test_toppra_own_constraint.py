@@ -1,4 +1,4 @@
-"""toppra 0.6.10 end to end with its own `JointTorqueConstraint` against our plan (notes §4.4).
+"""toppra 0.6.10 end to end with its own `JointTorqueConstraint` against our plan (docs/equations.md §6.11).
 
 The inverse dynamics is an independent NumPy RNEA of the modified-DH Panda read from
 controller/models/panda.toml (tspvc_helpers.PandaModel), with the controller model's length scale 1.05 applied

@@ -1,4 +1,4 @@
-"""Our TOPP-RA against toppra 0.6.10 on the same tabulated problems (notes §4.5 items 4–5).
+"""Our TOPP-RA against toppra 0.6.10 on the same tabulated problems (docs/equations.md §6.10, the closed-form problems).
 
 The grid and the coefficient tables a, b, c (τ = a s̈ + b ṡ² + c) that our planner used are fed to toppra
 through `TabulatedLinearConstraint` (tspvc_helpers): F = [I; −I], g = [τ_max; −τ_min], `identical = True`,
@@ -113,7 +113,7 @@ def test_dumped_toy_problem_matches_toppra(toppra_dump_dir, toppra_module, name)
     dk = np.max(np.abs(K - ko)) / ko[:, 1].max()
     assert dk <= 1e-9, f"{name}: controllable sets differ by {dk:.2e}·max x"
     if name.startswith("double_integrator"):
-        # |s̈| ≤ A = 2 rest to rest over [0, 1]: T = 2/√A, reached to O(Δs) (notes §4.5 item 3).
+        # |s̈| ≤ A = 2 rest to rest over [0, 1]: T = 2/√A, reached to O(Δs) (docs/equations.md §6.10, the double integrator).
         assert hi[0] == 2.0
         t_exact = 2.0 / np.sqrt(2.0)
         assert abs(d["t_nom"] - t_exact) <= 2.0 / n * t_exact

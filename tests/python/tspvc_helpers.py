@@ -30,7 +30,7 @@ PANDA_GOLDEN = REPO_ROOT / "tests" / "data" / "panda_golden.json"
 # R_d = rot(x, π)·rot(x, π/4) = rot(x, 5π/4).
 CIRCLE_CENTRE = np.array([0.384, 0.0, 0.413])
 CIRCLE_RADIUS = 0.2
-PAPER_T_NOM = 0.586  # s, the paper's nominal traversal time of the circle (notes §4.5 item 7)
+PAPER_T_NOM = 0.586  # s, the paper's nominal traversal time of the circle (docs/equations.md §6.10, the anchor)
 
 
 def rot_x(t: float) -> np.ndarray:
@@ -362,7 +362,7 @@ def load_golden(path: Path = PANDA_GOLDEN) -> dict:
 
 
 def traversal_time(s, sdot) -> float:
-    """T = Σ 2Δ_i/(√x_i + √x_{i+1}) with √x = ṡ (notes §4.1): the same formula for ours and toppra's ṡ."""
+    """T = Σ 2Δ_i/(√x_i + √x_{i+1}) with √x = ṡ (docs/equations.md §6.1–6.4): the same formula for ours and toppra's ṡ."""
     s = np.asarray(s, dtype=float)
     sdot = np.asarray(sdot, dtype=float)
     return float(np.sum(2.0 * np.diff(s) / (sdot[:-1] + sdot[1:])))
@@ -464,7 +464,7 @@ def dummy_path(dof: int):
 
 
 def stage_tables(problem: dict):
-    """(grid, a, b, c, lo, hi) from a `tspvc::topp::dump` problem; checks that lo/hi are the same at every
+    """(grid, a, b, c, lo, hi) from a `tspvc_controller::topp::dump` problem; checks that lo/hi are the same at every
     point and that no speed bound is set (null = none)."""
     grid = np.array(problem["grid"], dtype=float)
     st = problem["stages"]

@@ -43,7 +43,7 @@ fn newest_source(dirs: &[&str]) -> Option<(SystemTime, PathBuf)> {
                 stack.extend(rd.flatten().map(|e| e.path()));
             }
         } else if let Ok(m) = meta.modified() {
-            if best.as_ref().is_none_or(|(t, _)| m > *t) {
+            if best.as_ref().map_or(true, |(t, _)| m > *t) {
                 best = Some((m, p));
             }
         }

@@ -1,26 +1,23 @@
 //! The in-process reference of the FMU co-simulation, and loops that step the FMUs against each other and
 //! against the libraries.
 //!
-//! The reference is the study's Controller 3 + PVC run of scenario 1, made by `tspvc_sim::run::run` itself:
-//! `study_controller(Nullspace::JointPath, true, Some(12))` on a plan of the paper's circle on
-//! `Model::panda().perturbed(1.05, 1.0)` with `PlanConfig::default()`, against `PlantConfig::default()`,
-//! from rest at `plan.q_start()`; each tick `m = plant.measure(); cmd = controller.step(&m);
-//! plant.step(&cmd.tau)`, until 100 ticks after s = 1. The FMUs with their default parameters are the same
-//! scenario, so the co-simulation must give the same torques tick by tick.
+//! The reference is the study's Controller 3 + PVC run of scenario 1, made by `tspvc_plant_sim::run::run`
+//! itself: `paper::controller_config(Nullspace::JointPath, true, Some(paper::k_gamma(..)))` on the plan
+//! `paper::plan(&Model::panda(), PlanConfig::default())` (the paper's circle on the Panda with lengths ×
+//! 1.05), against `PlantConfig::default()`, from rest at `plan.q_start()`; each tick `m = plant.measure();
+//! cmd = controller.step(&m); plant.step(&cmd.tau)`, until 100 ticks after s = 1. The FMUs with their
+//! default parameters are the same scenario, so the co-simulation must give the same torques tick by tick.
 
 use crate::host::{Fmu, HostFmu, Instance, OK};
 use std::sync::Arc;
-use tspvc::config::{ControllerConfig, Nullspace};
-use tspvc::controller::{Controller, Measurement};
-use tspvc::model::{Model, Vector7, NJ};
-use tspvc::path::PathDescription;
-use tspvc::plan::{Plan, PlanConfig};
-use tspvc_sim::plant::{Plant, PlantConfig};
-use tspvc_sim::run::{run, RunLimits, RunOutcome};
-use tspvc_sim::study::study_controller;
-
-/// The paper's k_γ of Controller 3 (Table I).
-pub const K_GAMMA_C3: f64 = 12.0;
+use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::controller::{Controller, Measurement, TcpMeasurement};
+use tspvc_controller::geometry;
+use tspvc_controller::model::{Model, Vector7, NJ};
+use tspvc_controller::paper;
+use tspvc_controller::plan::{Plan, PlanConfig};
+use tspvc_plant_sim::plant::{Plant, PlantConfig};
+use tspvc_plant_sim::run::{run, RunLimits, RunOutcome};
 
 /// A closed-loop scenario.
 pub struct Scenario {
@@ -35,17 +32,12 @@ impl Scenario {
     /// The study's C3 + PVC run of scenario 1.
     pub fn study_c3_pvc_s1() -> Scenario {
         let nominal = Model::panda();
-        let model = nominal.perturbed(1.05, 1.0).expect("valid scales");
-        let plan = Plan::new(
-            model,
-            PathDescription::paper_circle(),
-            PlanConfig::default(),
-        )
-        .expect("the paper's circle plans");
+        let plan = paper::plan(&nominal, PlanConfig::default()).expect("the paper's circle plans");
+        let c3 = Nullspace::JointPath;
         Scenario {
             nominal,
             plan: Arc::new(plan),
-            ctrl: study_controller(Nullspace::JointPath, true, Some(K_GAMMA_C3)),
+            ctrl: paper::controller_config(c3, true, Some(paper::k_gamma(c3, false))),
             plant: PlantConfig::default(),
             limits: RunLimits::default(),
         }
@@ -111,7 +103,7 @@ pub fn measurement_vrs(fmu: &HostFmu) -> Vec<u32> {
 /// The measurement as the plant FMU publishes it: q, dq, p_e, quat_e (w, x, y, z), v_e, w_e.
 pub fn measurement_values(m: &Measurement) -> [f64; MEASUREMENT_LEN] {
     let t = m.tcp.expect("a TCP measurement");
-    let q = tspvc_fmu::quat::wxyz(&t.r);
+    let q = geometry::wxyz(&t.r);
     let mut v = [0.0; MEASUREMENT_LEN];
     v[..7].copy_from_slice(m.q.as_slice());
     v[7..14].copy_from_slice(m.dq.as_slice());
@@ -123,16 +115,24 @@ pub fn measurement_values(m: &Measurement) -> [f64; MEASUREMENT_LEN] {
 }
 
 /// A controller FMU instance with default parameters, initialised (planned) at t = 0.
-pub fn init_controller<'a>(fmu: &'a Fmu, name: &str) -> Instance<'a> {
+pub fn init_controller(fmu: &Fmu, name: &str) -> Instance {
+    init_controller_with(fmu, name, &[])
+}
+
+/// A controller FMU instance with the parameters `set` (name, value), initialised (planned) at t = 0.
+pub fn init_controller_with(fmu: &Fmu, name: &str, set: &[(&str, &str)]) -> Instance {
     let c = fmu.instantiate(name, false);
     assert_eq!(c.setup(0.0, None), OK);
+    for (k, v) in set {
+        assert_eq!(c.set(k, v), OK, "{k} = {v}: {:?}", c.last_error());
+    }
     assert_eq!(c.enter_init(), OK);
     assert_eq!(c.exit_init(), OK, "{:?}", c.last_error());
     c
 }
 
 /// A plant FMU instance at rest at `q0`, initialised at t = 0.
-pub fn init_plant<'a>(fmu: &'a Fmu, name: &str, q0: &[f64; NJ]) -> Instance<'a> {
+pub fn init_plant(fmu: &Fmu, name: &str, q0: &[f64; NJ]) -> Instance {
     let p = fmu.instantiate(name, false);
     assert_eq!(p.setup(0.0, None), OK);
     assert_eq!(p.set_real(&fmu.vrs("q0", NJ), q0), OK);
@@ -186,7 +186,7 @@ pub fn cosim_fmus(ctrl_fmu: &Fmu, plant_fmu: &Fmu, ticks: usize, h: f64) -> Vec<
     out
 }
 
-/// Controller FMU against the plant library (`tspvc_sim::plant::Plant`) of the scenario.
+/// Controller FMU against the plant library (`tspvc_plant_sim::plant::Plant`) of the scenario.
 pub fn cosim_fmu_with_plant_library(ctrl_fmu: &Fmu, sc: &Scenario, ticks: usize) -> Vec<[f64; NJ]> {
     let c = init_controller(ctrl_fmu, "controller");
     let mut plant = Plant::new(&sc.nominal, sc.plant.clone(), sc.plan.q_start()).unwrap();
@@ -220,11 +220,11 @@ pub fn cosim_controller_library_with_plant_fmu(
     let mut t = 0.0;
     for _ in 0..ticks {
         assert_eq!(p.get_real_into(&plant_out, &mut y), OK);
-        let r = tspvc_fmu::quat::rotation(&[y[17], y[18], y[19], y[20]]).unwrap();
+        let r = geometry::rotation_from_wxyz(&[y[17], y[18], y[19], y[20]], "quat_e").unwrap();
         let m = Measurement {
             q: Vector7::from_column_slice(&y[0..7]),
             dq: Vector7::from_column_slice(&y[7..14]),
-            tcp: Some(tspvc::controller::TcpMeasurement {
+            tcp: Some(TcpMeasurement {
                 p: nalgebra::Vector3::from_column_slice(&y[14..17]),
                 r,
                 v: nalgebra::Vector3::from_column_slice(&y[21..24]),

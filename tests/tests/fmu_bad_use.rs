@@ -4,11 +4,15 @@
 //! Also: logging honours loggingOn and the categories, messages are passed as "%s" + text, the status
 //! functions, and the unsupported functions.
 
-use std::ffi::CStr;
+#![deny(unsafe_op_in_unsafe_fn, clippy::undocumented_unsafe_blocks)]
+
+use std::ffi::{c_char, CStr};
 use std::ptr;
-use tspvc::model::NJ;
-use tspvc_sim::plant::Plant;
-use tspvc_tests::host::{Fmu, Instance, DISCARD, ERROR, OK, WARNING};
+use tspvc_controller::model::NJ;
+use tspvc_plant_sim::plant::Plant;
+use tspvc_tests::host::{
+    Api, Component, Fmu, HostInstance, Instance, LogRecord, Status, DISCARD, ERROR, OK, WARNING,
+};
 use tspvc_tests::paths::{fmu, CONTROLLER, PLANT};
 use tspvc_tests::reference::{init_controller, measurement_values, measurement_vrs, Scenario};
 
@@ -27,6 +31,13 @@ fn expect_error(inst: &Instance, status: i32, needle: &str) {
     );
 }
 
+/// [`expect_error`], then `fmi2Reset` back to Instantiated.
+#[track_caller]
+fn expect_error_and_reset(inst: &Instance, status: i32, needle: &str) {
+    expect_error(inst, status, needle);
+    assert_eq!(inst.reset(), OK);
+}
+
 /// The instance is in the Error state: a call it does not allow there is refused as such.
 #[track_caller]
 fn assert_in_error_state(inst: &Instance) {
@@ -39,11 +50,11 @@ fn feed(c: &Instance) {
     let sc = Scenario::study_c3_pvc_s1();
     let mut plant = Plant::new(&sc.nominal, sc.plant.clone(), sc.plan.q_start()).unwrap();
     let y = measurement_values(&plant.measure());
-    assert_eq!(c.set_real(&measurement_vrs(c.fmu), &y), OK);
+    assert_eq!(c.set_real(&measurement_vrs(c.fmu()), &y), OK);
 }
 
 /// A controller initialised at t = 0 with a regular measurement on its inputs.
-fn ready<'a>(f: &'a Fmu, name: &str) -> Instance<'a> {
+fn ready(f: &Fmu, name: &str) -> Instance {
     let c = init_controller(f, name);
     feed(&c);
     c
@@ -84,7 +95,7 @@ fn a_singular_measurement_warns_and_holds_the_torque() {
 fn instantiate_refuses_wrong_arguments_with_a_reason() {
     let f = load(CONTROLLER);
     let uri = f.resource_uri();
-    let err = |r: Result<Instance, Vec<tspvc_tests::host::LogRecord>>| match r {
+    let err = |r: Result<HostInstance, Vec<LogRecord>>| match r {
         Ok(_) => panic!("fmi2Instantiate returned an instance"),
         Err(logs) => {
             assert!(logs
@@ -98,18 +109,18 @@ fn instantiate_refuses_wrong_arguments_with_a_reason() {
     };
     let bad_guid = "{00000000-0000-0000-0000-000000000000}";
     let e = err(f.instantiate_with("c", 1, bad_guid, Some(&uri), false));
-    assert!(e.contains("wrong GUID") && e.contains(&f.guid), "{e}");
-    let e = err(f.instantiate_with("", 1, &f.guid, Some(&uri), false));
+    assert!(e.contains("wrong GUID") && e.contains(f.guid()), "{e}");
+    let e = err(f.instantiate_with("", 1, f.guid(), Some(&uri), false));
     assert!(e.contains("instanceName must be a non-empty string"), "{e}");
-    let e = err(f.instantiate_with("c", 0, &f.guid, Some(&uri), false));
+    let e = err(f.instantiate_with("c", 0, f.guid(), Some(&uri), false));
     assert!(e.contains("Co-Simulation only"), "{e}");
-    let e = err(f.instantiate_with("c", 1, &f.guid, Some("http://example.org/r"), false));
+    let e = err(f.instantiate_with("c", 1, f.guid(), Some("http://example.org/r"), false));
     assert!(e.contains("scheme \"http\""), "{e}");
-    let e = err(f.instantiate_with("c", 1, &f.guid, Some("file://server/share"), false));
+    let e = err(f.instantiate_with("c", 1, f.guid(), Some("file://server/share"), false));
     assert!(e.contains("not local"), "{e}");
     // No resource location: the model built into the binary (the same file) is used.
     let c = f
-        .instantiate_with("c", 1, &f.guid, None, false)
+        .instantiate_with("c", 1, f.guid(), None, false)
         .expect("instantiates without resources");
     assert_eq!(c.setup(0.0, None), OK);
     assert_eq!(c.enter_init(), OK);
@@ -117,13 +128,14 @@ fn instantiate_refuses_wrong_arguments_with_a_reason() {
     // file:/path (one slash) is accepted too.
     let one_slash = uri.replacen("file://", "file:", 1);
     assert!(f
-        .instantiate_with("c", 1, &f.guid, Some(&one_slash), false)
+        .instantiate_with("c", 1, f.guid(), Some(&one_slash), false)
         .is_ok());
     // NULL callbacks: NULL, no crash.
     let name = c"x";
-    let guid = std::ffi::CString::new(f.guid.clone()).unwrap();
+    let guid = std::ffi::CString::new(f.guid().to_owned()).unwrap();
+    // SAFETY: NUL-terminated strings for the call; NULL callbacks, which the FMU must refuse.
     let r = unsafe {
-        (f.api.fmi2Instantiate)(
+        (f.api().fmi2Instantiate)(
             name.as_ptr(),
             1,
             guid.as_ptr(),
@@ -139,22 +151,23 @@ fn instantiate_refuses_wrong_arguments_with_a_reason() {
 #[test]
 fn null_and_freed_components_and_null_arrays_are_errors_not_crashes() {
     let f = load(CONTROLLER);
+    // SAFETY: NULL components, which the FMU must refuse; scalars otherwise.
     unsafe {
-        assert_eq!((f.api.fmi2DoStep)(ptr::null_mut(), 0.0, 1e-3, 0), ERROR);
-        assert_eq!((f.api.fmi2Reset)(ptr::null_mut()), ERROR);
-        (f.api.fmi2FreeInstance)(ptr::null_mut());
+        assert_eq!((f.api().fmi2DoStep)(ptr::null_mut(), 0.0, 1e-3, 0), ERROR);
+        assert_eq!((f.api().fmi2Reset)(ptr::null_mut()), ERROR);
+        (f.api().fmi2FreeInstance)(ptr::null_mut());
     }
     let c = f.instantiate("c", false);
-    let s = unsafe { (f.api.fmi2SetReal)(c.c, ptr::null(), 3, ptr::null()) };
-    expect_error(&c, s, "vr is NULL with 3 entries");
-    assert_eq!(c.reset(), OK);
+    // SAFETY: a live component; NULL arrays with 3 entries, which the FMU must refuse.
+    let s = unsafe { (f.api().fmi2SetReal)(c.component(), ptr::null(), 3, ptr::null()) };
+    expect_error_and_reset(&c, s, "vr is NULL with 3 entries");
     // nvr = 0 with NULL arrays is fine.
-    assert_eq!(
-        unsafe { (f.api.fmi2SetReal)(c.c, ptr::null(), 0, ptr::null()) },
-        OK
-    );
+    // SAFETY: a live component; NULL arrays with no entries.
+    let s = unsafe { (f.api().fmi2SetReal)(c.component(), ptr::null(), 0, ptr::null()) };
+    assert_eq!(s, OK);
     assert_eq!(c.enter_init(), OK);
-    let s = unsafe { (f.api.fmi2GetReal)(c.c, [0u32].as_ptr(), 1, ptr::null_mut()) };
+    // SAFETY: a live component and one value reference; a NULL value array, which the FMU must refuse.
+    let s = unsafe { (f.api().fmi2GetReal)(c.component(), [0u32].as_ptr(), 1, ptr::null_mut()) };
     expect_error(&c, s, "value is NULL");
 }
 
@@ -251,15 +264,13 @@ fn unknown_value_references_and_wrong_types_are_refused() {
     let (s, _) = c.get_real(&[99_999]);
     expect_error(&c, s, "unknown value reference 99999");
     assert_reset_recovers(&c);
-    expect_error(
+    expect_error_and_reset(
         &c,
         c.set_real(&[12_345], &[1.0]),
         "unknown value reference 12345",
     );
-    assert_eq!(c.reset(), OK);
     let s = c.set_integer(&[f.vr("alpha")], &[1]);
-    expect_error(&c, s, "(alpha) is a Real variable, not a Integer one");
-    assert_eq!(c.reset(), OK);
+    expect_error_and_reset(&c, s, "(alpha) is a Real variable, not a Integer one");
     assert_eq!(c.enter_init(), OK);
     let (s, _) = c.get_real(&[f.vr("controller")]);
     expect_error(&c, s, "(controller) is a Integer variable, not a Real one");
@@ -276,18 +287,15 @@ fn fixed_parameters_outputs_and_calculated_parameters_cannot_be_set_when_not_all
     );
     assert_in_error_state(&c);
     assert_eq!(c.reset(), OK);
-    expect_error(
+    expect_error_and_reset(
         &c,
         c.set("tau[1]", "1"),
         "tau[1] is an output and cannot be set",
     );
-    assert_eq!(c.reset(), OK);
-    expect_error(&c, c.set("T_nom", "1"), "T_nom is a calculated parameter");
-    assert_eq!(c.reset(), OK);
+    expect_error_and_reset(&c, c.set("T_nom", "1"), "T_nom is a calculated parameter");
     assert_eq!(c.enter_init(), OK);
     assert_eq!(c.exit_init(), OK);
-    expect_error(&c, c.set("config", ""), "config is a fixed parameter");
-    assert_eq!(c.reset(), OK);
+    expect_error_and_reset(&c, c.set("config", ""), "config is a fixed parameter");
     assert_eq!(c.enter_init(), OK);
     assert_eq!(c.exit_init(), OK);
     expect_error(&c, c.set("pvc", "false"), "pvc is a fixed parameter");
@@ -325,10 +333,8 @@ fn nan_and_infinite_values_are_refused() {
     );
     let pf = load(PLANT);
     let p = pf.instantiate("p", false);
-    expect_error(&p, p.set_real(&[pf.vr("tau[4]")], &[f64::NAN]), "tau[4]");
-    assert_eq!(p.reset(), OK);
-    expect_error(&p, p.set("mass_scale", "0"), "mass_scale must be positive");
-    assert_eq!(p.reset(), OK);
+    expect_error_and_reset(&p, p.set_real(&[pf.vr("tau[4]")], &[f64::NAN]), "tau[4]");
+    expect_error_and_reset(&p, p.set("mass_scale", "0"), "mass_scale must be positive");
     expect_error(
         &p,
         p.set("integrator_step", "-1"),
@@ -337,38 +343,34 @@ fn nan_and_infinite_values_are_refused() {
 }
 
 #[test]
-fn an_unknown_controller_is_refused() {
+fn integer_parameters_outside_their_range_are_refused() {
     let f = load(CONTROLLER);
     let c = f.instantiate("c", false);
-    for v in [0, 4, -1, 300] {
-        expect_error(
-            &c,
-            c.set_integer(&[f.vr("controller")], &[v]),
-            &format!("unknown controller {v}: use 1, 2 or 3"),
-        );
+    type Case = (&'static str, &'static [i32], fn(i32) -> String, i32);
+    let cases: [Case; 2] = [
+        (
+            "controller",
+            &[0, 4, -1, 300],
+            |v| format!("unknown controller {v}: use 1, 2 or 3"),
+            2,
+        ),
+        (
+            "lookahead_ticks",
+            &[-1, 1001],
+            |v| format!("lookahead_ticks must be in [0, 1000], got {v}"),
+            0,
+        ),
+    ];
+    for (name, bad, message, good) in cases {
+        for &v in bad {
+            expect_error_and_reset(&c, c.set_integer(&[f.vr(name)], &[v]), &message(v));
+        }
+        assert_eq!(c.set_integer(&[f.vr(name)], &[good]), OK);
+        assert_eq!(c.enter_init(), OK);
+        assert_eq!(c.integer(name), good);
         assert_eq!(c.reset(), OK);
     }
-    assert_eq!(c.set_integer(&[f.vr("controller")], &[2]), OK);
-    assert_eq!(c.enter_init(), OK);
-    assert_eq!(c.integer("controller"), 2);
-}
-
-#[test]
-fn lookahead_ticks_is_a_parameter_with_a_range() {
-    let f = load(CONTROLLER);
-    let c = f.instantiate("c", false);
-    for v in [-1, 1001] {
-        expect_error(
-            &c,
-            c.set_integer(&[f.vr("lookahead_ticks")], &[v]),
-            &format!("lookahead_ticks must be in [0, 1000], got {v}"),
-        );
-        assert_eq!(c.reset(), OK);
-    }
-    assert_eq!(c.set_integer(&[f.vr("lookahead_ticks")], &[0]), OK);
-    assert_eq!(c.enter_init(), OK);
-    assert_eq!(c.integer("lookahead_ticks"), 0);
-    // The default, in a second instance.
+    // The default look-ahead, in a second instance.
     let d = f.instantiate("d", false);
     assert_eq!(d.enter_init(), OK);
     assert_eq!(d.integer("lookahead_ticks"), 8);
@@ -395,22 +397,36 @@ fn config_files_missing_malformed_or_invalid_are_refused_and_good_ones_apply() {
     );
     assert!(c.last_error().unwrap().contains("absent 100%s.toml"));
     assert_eq!(c.reset(), OK);
-    let bad = write(&dir, "bad.toml", "[controller\nalpha = 1");
-    expect_error(&c, c.set("config", &bad), "bad.toml");
-    assert_eq!(c.reset(), OK);
-    let unknown = write(&dir, "unknown.toml", "[controller]\nalpah = 1.0\n");
-    expect_error(&c, c.set("config", &unknown), "alpah");
-    assert_eq!(c.reset(), OK);
-    let invalid = write(&dir, "invalid.toml", "[controller]\ndt = -1.0\n");
-    expect_error(
+    // Refused when set, with the file and what is wrong: TOML syntax, an unknown key, a bad value, a table
+    // the controller FMU does not take, a missing file relative to the resources folder.
+    for (name, text, needle) in [
+        ("bad.toml", "[controller\nalpha = 1", "bad.toml"),
+        ("unknown.toml", "[controller]\nalpah = 1.0\n", "alpah"),
+        (
+            "invalid.toml",
+            "[controller]\ndt = -1.0\n",
+            "dt: must be a finite positive number",
+        ),
+        (
+            "plant.toml",
+            "[plant]\nmass_scale = 1.1\n",
+            "takes no such table",
+        ),
+    ] {
+        let file = write(&dir, name, text);
+        expect_error_and_reset(&c, c.set("config", &file), needle);
+    }
+    expect_error_and_reset(
         &c,
-        c.set("config", &invalid),
-        "dt: must be a finite positive number",
+        c.set("config", "no-such-config.toml"),
+        "no-such-config.toml",
     );
-    assert_eq!(c.reset(), OK);
-    let relative = "no-such-config.toml";
-    expect_error(&c, c.set("config", relative), "no-such-config.toml");
-    assert_eq!(c.reset(), OK);
+    // A model file is relative to the setup file's folder: read when planning.
+    let arm = write(&dir, "arm-setup.toml", "[model]\nfile = \"arm.toml\"\n");
+    assert_eq!(c.set("config", &arm), OK, "{:?}", c.last_error());
+    assert_eq!(c.enter_init(), OK);
+    let want = format!("cannot read model file {}", dir.join("arm.toml").display());
+    expect_error_and_reset(&c, c.exit_init(), &want);
     // A good file sets everything it names (the path included); set parameters override it.
     let good = write(
         &dir,
@@ -430,7 +446,7 @@ fn config_files_missing_malformed_or_invalid_are_refused_and_good_ones_apply() {
     assert_eq!(c.get_string(&[f.vr("config")]), (OK, vec![good.clone()]));
     // Relative to the resources folder of the unpacked FMU.
     write(
-        &f.dir.join("resources"),
+        &f.dir().join("resources"),
         "mine.toml",
         "[controller]\ncontroller = 2\n",
     );
@@ -507,7 +523,8 @@ fn in_the_error_state_only_the_allowed_calls_are_accepted() {
     assert_eq!(c.set_debug_logging(true, &[]), OK);
     let mut st = ptr::null_mut();
     assert_eq!(c.get_fmu_state(&mut st), OK);
-    assert_eq!(c.free_fmu_state(&mut st), OK);
+    // SAFETY: the state the FMU just returned, freed once.
+    assert_eq!(unsafe { c.free_fmu_state(&mut st) }, OK);
     assert_reset_recovers(&c);
     // Terminated: getters yes, steps no.
     assert_eq!(c.terminate(), OK);
@@ -523,86 +540,66 @@ fn an_fmu_state_restores_an_instance_from_the_error_state() {
     let mut st = ptr::null_mut();
     assert_eq!(c.get_fmu_state(&mut st), OK);
     expect_error(&c, c.do_step(7.0, 1e-3), "does not match");
-    assert_eq!(c.set_fmu_state(st), OK);
+    // SAFETY: the state the FMU returned above, not freed.
+    assert_eq!(unsafe { c.set_fmu_state(st) }, OK);
     assert_eq!(c.do_step(1e-3, 1e-3), OK);
-    assert_eq!(c.free_fmu_state(&mut st), OK);
-    // A pointer that is not an FMU state.
+    // SAFETY: the same state, freed once.
+    assert_eq!(unsafe { c.free_fmu_state(&mut st) }, OK);
+    // A pointer that is not an FMU state: 64 readable bytes without its magic number, which the FMU reads
+    // first and refuses.
     let mut junk = [0u64; 8];
-    let s = c.set_fmu_state(junk.as_mut_ptr().cast());
+    // SAFETY: see above; the FMU documents that it rejects such a pointer.
+    let s = unsafe { c.set_fmu_state(junk.as_mut_ptr().cast()) };
     expect_error(&c, s, "not an FMU state of this FMU");
 }
 
 #[test]
 fn unsupported_functions_log_and_return_fmi2error() {
     let f = load(CONTROLLER);
-    type Call = (&'static str, Box<dyn Fn(&Instance) -> i32>);
-    let calls: Vec<Call> = vec![
-        (
-            "fmi2SerializedFMUstateSize",
-            Box::new(|i| {
-                let mut n = 0usize;
-                unsafe { (i.fmu.api.fmi2SerializedFMUstateSize)(i.c, ptr::null_mut(), &mut n) }
-            }),
-        ),
-        (
-            "fmi2SerializeFMUstate",
-            Box::new(|i| unsafe {
-                (i.fmu.api.fmi2SerializeFMUstate)(i.c, ptr::null_mut(), ptr::null_mut(), 0)
-            }),
-        ),
-        (
-            "fmi2DeSerializeFMUstate",
-            Box::new(|i| unsafe {
-                let mut s = ptr::null_mut();
-                (i.fmu.api.fmi2DeSerializeFMUstate)(i.c, ptr::null(), 0, &mut s)
-            }),
-        ),
-        (
-            "fmi2GetDirectionalDerivative",
-            Box::new(|i| unsafe {
-                (i.fmu.api.fmi2GetDirectionalDerivative)(
-                    i.c,
-                    ptr::null(),
-                    0,
-                    ptr::null(),
-                    0,
-                    ptr::null(),
-                    ptr::null_mut(),
-                )
-            }),
-        ),
-        (
-            "fmi2SetRealInputDerivatives",
-            Box::new(|i| unsafe {
-                (i.fmu.api.fmi2SetRealInputDerivatives)(
-                    i.c,
-                    ptr::null(),
-                    0,
-                    ptr::null(),
-                    ptr::null(),
-                )
-            }),
-        ),
-        (
-            "fmi2GetRealOutputDerivatives",
-            Box::new(|i| unsafe {
-                (i.fmu.api.fmi2GetRealOutputDerivatives)(
-                    i.c,
-                    ptr::null(),
-                    0,
-                    ptr::null(),
-                    ptr::null_mut(),
-                )
-            }),
-        ),
-        (
-            "fmi2CancelStep",
-            Box::new(|i| unsafe { (i.fmu.api.fmi2CancelStep)(i.c) }),
-        ),
+    type Call = (&'static str, fn(&Api, Component) -> Status);
+    // Each is called on a live component with NULL arrays of no entries (or a writable place), arguments
+    // the function must not read before it refuses the call.
+    let calls: [Call; 7] = [
+        ("fmi2SerializedFMUstateSize", |a, c| {
+            let mut n = 0usize;
+            // SAFETY: see above.
+            unsafe { (a.fmi2SerializedFMUstateSize)(c, ptr::null_mut(), &mut n) }
+        }),
+        ("fmi2SerializeFMUstate", |a, c| {
+            // SAFETY: see above.
+            unsafe { (a.fmi2SerializeFMUstate)(c, ptr::null_mut(), ptr::null_mut(), 0) }
+        }),
+        ("fmi2DeSerializeFMUstate", |a, c| {
+            let mut s = ptr::null_mut();
+            // SAFETY: see above.
+            unsafe { (a.fmi2DeSerializeFMUstate)(c, ptr::null(), 0, &mut s) }
+        }),
+        ("fmi2GetDirectionalDerivative", |a, c| {
+            let (n, v) = (ptr::null(), ptr::null_mut());
+            // SAFETY: see above.
+            unsafe { (a.fmi2GetDirectionalDerivative)(c, n, 0, n, 0, ptr::null(), v) }
+        }),
+        ("fmi2SetRealInputDerivatives", |a, c| {
+            // SAFETY: see above.
+            unsafe { (a.fmi2SetRealInputDerivatives)(c, ptr::null(), 0, ptr::null(), ptr::null()) }
+        }),
+        ("fmi2GetRealOutputDerivatives", |a, c| {
+            let (n, v) = (ptr::null(), ptr::null_mut());
+            // SAFETY: see above.
+            unsafe { (a.fmi2GetRealOutputDerivatives)(c, n, 0, ptr::null(), v) }
+        }),
+        ("fmi2CancelStep", |a, c| {
+            // SAFETY: see above.
+            unsafe { (a.fmi2CancelStep)(c) }
+        }),
     ];
     for (name, call) in calls {
         let c = ready(&f, "c");
-        expect_error(&c, call(&c), &format!("{name}: not supported by this FMU"));
+        expect_error(
+            &c,
+            call(f.api(), c.component()),
+            &format!("{name}: not supported by this FMU"),
+        );
         assert_in_error_state(&c);
     }
 }
@@ -619,21 +616,19 @@ fn the_status_functions() {
     let c = ready(&f, "c");
     assert_eq!(c.do_step(0.0, 1e-3), OK);
     assert_eq!(c.last_successful_time(), (OK, 1e-3));
-    let mut b = -1;
-    assert_eq!(unsafe { (f.api.fmi2GetBooleanStatus)(c.c, 3, &mut b) }, OK);
+    let (a, comp) = (f.api(), c.component());
+    let (mut b, mut s, mut i, mut p) = (-1, -1, -1, ptr::null());
+    // SAFETY: a live component and one writable value each.
+    let got = unsafe {
+        [
+            (a.fmi2GetBooleanStatus)(comp, 3, &mut b),
+            (a.fmi2GetStatus)(comp, 0, &mut s),
+            (a.fmi2GetIntegerStatus)(comp, 0, &mut i),
+            (a.fmi2GetStringStatus)(comp, 1, &mut p),
+        ]
+    };
+    assert_eq!(got, [OK, DISCARD, DISCARD, DISCARD]);
     assert_eq!(b, 0);
-    let mut s = -1;
-    assert_eq!(unsafe { (f.api.fmi2GetStatus)(c.c, 0, &mut s) }, DISCARD);
-    let mut i = -1;
-    assert_eq!(
-        unsafe { (f.api.fmi2GetIntegerStatus)(c.c, 0, &mut i) },
-        DISCARD
-    );
-    let mut p = ptr::null();
-    assert_eq!(
-        unsafe { (f.api.fmi2GetStringStatus)(c.c, 1, &mut p) },
-        DISCARD
-    );
     // Discard is not an error: the instance goes on.
     assert_eq!(c.do_step(1e-3, 1e-3), OK);
 }
@@ -685,7 +680,7 @@ fn logging_honours_logging_on_and_the_categories() {
         "logStatusError",
     ] {
         assert!(f
-            .model_description
+            .model_description()
             .contains(&format!("<Category name=\"{cat}\"")));
     }
 }
@@ -705,19 +700,19 @@ fn get_string_returns_per_instance_copies() {
     let vr = [f.vr("config")];
     let mut p1 = [ptr::null()];
     let mut p2 = [ptr::null()];
-    unsafe {
-        assert_eq!(
-            (f.api.fmi2GetString)(c1.c, vr.as_ptr(), 1, p1.as_mut_ptr()),
-            OK
-        );
-        assert_eq!(
-            (f.api.fmi2GetString)(c2.c, vr.as_ptr(), 1, p2.as_mut_ptr()),
-            OK
-        );
-        // The first instance's string is still valid after a call on the second.
-        assert_eq!(CStr::from_ptr(p1[0]).to_str().unwrap(), a);
-        assert_eq!(CStr::from_ptr(p2[0]).to_str().unwrap(), b);
-    }
+    let get = |c: &Instance, p: &mut [*const c_char; 1]| {
+        // SAFETY: a live component, one value reference and one writable pointer.
+        unsafe { (f.api().fmi2GetString)(c.component(), vr.as_ptr(), 1, p.as_mut_ptr()) }
+    };
+    assert_eq!(get(&c1, &mut p1), OK);
+    assert_eq!(get(&c2, &mut p2), OK);
+    // The first instance's string is still valid after a call on the second.
+    // SAFETY: the strings the FMU returned, valid until the next fmi2GetString on their instance.
+    let (s1, s2) = unsafe { (CStr::from_ptr(p1[0]), CStr::from_ptr(p2[0])) };
+    assert_eq!(
+        (s1.to_str().unwrap(), s2.to_str().unwrap()),
+        (a.as_str(), b.as_str())
+    );
     assert_eq!((c1.real("alpha"), c2.real("alpha")), (21.0, 22.0));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -5,7 +5,10 @@
 //!
 //! Needs `scripts/build-fmus.sh` first (the test command runs it).
 
-use tspvc::model::NJ;
+#![deny(unsafe_op_in_unsafe_fn, clippy::undocumented_unsafe_blocks)]
+
+use std::ffi::CStr;
+use tspvc_controller::model::NJ;
 use tspvc_tests::host::{Fmu, FUNCTIONS, OK};
 use tspvc_tests::paths::{fmu, CONTROLLER, PLANT};
 use tspvc_tests::reference::*;
@@ -20,52 +23,56 @@ fn load(id: &str) -> Fmu {
 fn both_fmus_export_the_34_functions_and_the_version_strings() {
     for id in [CONTROLLER, PLANT] {
         let f = load(id);
-        assert_eq!(f.model_identifier, id);
+        assert_eq!(f.model_identifier(), id);
         // Fmu::load resolved every one of FUNCTIONS; check the count of the standard's list too.
         assert_eq!(FUNCTIONS.len(), 25 + 9);
-        let tp = unsafe { std::ffi::CStr::from_ptr((f.api.fmi2GetTypesPlatform)()) };
-        let v = unsafe { std::ffi::CStr::from_ptr((f.api.fmi2GetVersion)()) };
+        // SAFETY: the two functions take no arguments and return static NUL-terminated strings.
+        let (tp, v) = unsafe {
+            (
+                CStr::from_ptr((f.api().fmi2GetTypesPlatform)()),
+                CStr::from_ptr((f.api().fmi2GetVersion)()),
+            )
+        };
         assert_eq!(tp.to_str().unwrap(), "default");
         assert_eq!(v.to_str().unwrap(), "2.0");
     }
 }
 
-#[test]
-fn controller_and_plant_fmus_reproduce_the_in_process_run() {
+/// Runs the in-process reference and `cosim` for as many ticks; asserts every torque within [`TOL`].
+fn assert_reproduces_the_run(what: &str, cosim: impl FnOnce(&Scenario, usize) -> Vec<[f64; NJ]>) {
     let sc = Scenario::study_c3_pvc_s1();
     let reference = sc.run();
+    assert!(reference.metrics.completed);
     let want = torques(&reference);
-    let (c, p) = (load(CONTROLLER), load(PLANT));
-    let got = cosim_fmus(&c, &p, want.len(), sc.ctrl.dt);
+    let got = cosim(&sc, want.len());
     let d = max_abs_diff(&got, &want);
     println!(
-        "FMU + FMU over {} ticks: max |tau_fmu - tau_in_process| = {d:e} N m",
+        "{what} over {} ticks: max |tau - tau_in_process| = {d:e} N m",
         want.len()
     );
-    assert!(d <= TOL, "max torque difference {d:e} > {TOL:e}");
-    assert!(reference.metrics.completed);
+    assert!(d <= TOL, "{what}: max torque difference {d:e} > {TOL:e}");
+}
+
+#[test]
+fn controller_and_plant_fmus_reproduce_the_in_process_run() {
+    let (c, p) = (load(CONTROLLER), load(PLANT));
+    assert_reproduces_the_run("FMU + FMU", |sc, n| cosim_fmus(&c, &p, n, sc.ctrl.dt));
 }
 
 #[test]
 fn controller_fmu_against_the_plant_library_reproduces_the_run() {
-    let sc = Scenario::study_c3_pvc_s1();
-    let want = torques(&sc.run());
     let c = load(CONTROLLER);
-    let got = cosim_fmu_with_plant_library(&c, &sc, want.len());
-    let d = max_abs_diff(&got, &want);
-    println!("controller FMU + plant library: max |d tau| = {d:e} N m");
-    assert!(d <= TOL, "{d:e}");
+    assert_reproduces_the_run("controller FMU + plant library", |sc, n| {
+        cosim_fmu_with_plant_library(&c, sc, n)
+    });
 }
 
 #[test]
 fn controller_library_against_the_plant_fmu_reproduces_the_run() {
-    let sc = Scenario::study_c3_pvc_s1();
-    let want = torques(&sc.run());
     let p = load(PLANT);
-    let got = cosim_controller_library_with_plant_fmu(&p, &sc, want.len());
-    let d = max_abs_diff(&got, &want);
-    println!("controller library + plant FMU: max |d tau| = {d:e} N m");
-    assert!(d <= TOL, "{d:e}");
+    assert_reproduces_the_run("controller library + plant FMU", |sc, n| {
+        cosim_controller_library_with_plant_fmu(&p, sc, n)
+    });
 }
 
 #[test]
@@ -114,11 +121,7 @@ fn two_controller_instances_stepped_alternately_match_one_at_a_time() {
     assert_eq!(alone[0], alone[1]);
     // Alternately: two controllers (the second on another circle radius) and two plants, interleaved.
     let c1 = init_controller(&f, "c1");
-    let c2 = f.instantiate("c2", false);
-    assert_eq!(c2.setup(0.0, None), OK);
-    assert_eq!(c2.set("circle_radius", "0.15"), OK);
-    assert_eq!(c2.enter_init(), OK);
-    assert_eq!(c2.exit_init(), OK);
+    let c2 = init_controller_with(&f, "c2", &[("circle_radius", "0.15")]);
     let q1: [f64; NJ] = c1.reals("q_start", NJ).try_into().unwrap();
     let q2: [f64; NJ] = c2.reals("q_start", NJ).try_into().unwrap();
     let p1 = init_plant(&pf, "p1", &q1);
@@ -177,17 +180,23 @@ fn an_fmu_state_replays_the_same_steps() {
     assert_eq!(p.get_fmu_state(&mut sp), OK);
     let t_saved = t;
     let first = run(&mut t, 300);
-    assert_eq!(c.set_fmu_state(sc), OK);
-    assert_eq!(p.set_fmu_state(sp), OK);
+    // SAFETY: the states the two FMUs returned above, not freed.
+    unsafe {
+        assert_eq!(c.set_fmu_state(sc), OK);
+        assert_eq!(p.set_fmu_state(sp), OK);
+    }
     assert_eq!(c.last_successful_time(), (OK, t_saved));
     let mut t2 = t_saved;
     let again = run(&mut t2, 300);
     assert_eq!(first, again);
     // Reusing a state object overwrites it; freeing sets it to NULL.
     assert_eq!(c.get_fmu_state(&mut sc), OK);
-    assert_eq!(c.free_fmu_state(&mut sc), OK);
-    assert!(sc.is_null());
-    assert_eq!(p.free_fmu_state(&mut sp), OK);
+    // SAFETY: the same states, each freed once.
+    unsafe {
+        assert_eq!(c.free_fmu_state(&mut sc), OK);
+        assert!(sc.is_null());
+        assert_eq!(p.free_fmu_state(&mut sp), OK);
+    }
 }
 
 #[test]
@@ -225,11 +234,7 @@ fn measured_pose_false_uses_the_controllers_own_kinematics() {
     // with its model: the run still follows the path to s = 1.
     let f = load(CONTROLLER);
     let pf = load(PLANT);
-    let c = f.instantiate("c", false);
-    assert_eq!(c.setup(0.0, None), OK);
-    assert_eq!(c.set("measured_pose", "false"), OK);
-    assert_eq!(c.enter_init(), OK);
-    assert_eq!(c.exit_init(), OK);
+    let c = init_controller_with(&f, "c", &[("measured_pose", "false")]);
     let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
     let p = init_plant(&pf, "p", &q0);
     let (qv, dqv) = (f.vrs("q", NJ), f.vrs("dq", NJ));

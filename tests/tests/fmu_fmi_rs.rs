@@ -5,7 +5,7 @@
 use fmi_rs::fmi2::builder::FMU2Builder;
 use fmi_rs::fmi2::types::{fmi2Status, fmi2StatusKind};
 use fmi_rs::model_description::fmi2::ModelDescription;
-use tspvc::model::NJ;
+use tspvc_controller::model::NJ;
 use tspvc_tests::paths::{fmu, CONTROLLER, PLANT};
 use tspvc_tests::reference::{max_abs_diff, torques, Scenario, MEASUREMENT};
 

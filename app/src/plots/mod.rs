@@ -339,4 +339,3 @@ pub(super) fn draw_line<'a, DB: DrawingBackend + 'a>(
     }
     Ok(())
 }
-

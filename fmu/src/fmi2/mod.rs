@@ -38,7 +38,8 @@ pub mod uri;
 #[cfg(test)]
 mod tests;
 
-use crate::model::FmuModel;
+use crate::error::FmuError;
+use crate::model::{Ctx, FmuModel};
 use crate::variables::{Causality, Type, Variable};
 use log::{Category, Logger};
 use std::ffi::CString;
@@ -133,7 +134,8 @@ impl<M: FmuModel> Core<M> {
     }
 }
 
-/// An `fmi2FMUstate`.
+/// An `fmi2FMUstate`; `repr(C)`, so that the magic number is at the pointer.
+#[repr(C)]
 pub(crate) struct Snapshot<M: FmuModel> {
     magic: u64,
     core: Core<M>,
@@ -166,6 +168,8 @@ impl<K: Copy> Slot<K> {
 }
 
 /// One instance (`fmi2Component` points to it). No global state: several instances coexist in a process.
+/// `repr(C)`, so that the magic number is at the pointer.
+#[repr(C)]
 pub struct Instance<M: FmuModel> {
     magic: u64,
     pub(crate) log: Logger,
@@ -196,13 +200,47 @@ impl<M: FmuModel> Instance<M> {
     /// cannot be.
     ///
     /// # Safety
-    /// `c` is null or was returned by `fmi2Instantiate` of this library.
+    /// `c` is null or was returned by `fmi2Instantiate` of this library for model `M` (the FMI contract of
+    /// every function taking an `fmi2Component`), and no other reference to that instance is alive.
     pub(crate) unsafe fn from_ptr<'a>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
         if c.is_null() {
             return None;
         }
-        let inst = &mut *(c as *mut Instance<M>);
-        (inst.magic == INSTANCE_MAGIC).then_some(inst)
+        // SAFETY: by the contract, a non-null `c` points to an `Instance<M>` (the `Box::into_raw` of
+        // `instantiate`), whose first field is the magic number (`repr(C)`): reading that u64 is valid, and
+        // it is read before any reference to the instance is made.
+        let magic = unsafe { (c as *const u64).read() };
+        if magic != INSTANCE_MAGIC {
+            return None;
+        }
+        // SAFETY: a live instance of ours (a freed one has its magic cleared by `free_instance` before the
+        // memory is released), not borrowed elsewhere: the FMI functions of one instance are not called
+        // concurrently, and each makes one reference for the duration of the call.
+        Some(unsafe { &mut *(c as *mut Instance<M>) })
+    }
+
+    /// The instance split into what a model call sees ([`Ctx`]) and the rest, borrowed separately.
+    pub(crate) fn parts(&mut self) -> Parts<'_, M> {
+        let Instance {
+            log,
+            resources,
+            vars,
+            slots,
+            core,
+            strings,
+            ..
+        } = self;
+        Parts {
+            ctx: Ctx {
+                log,
+                resources: resources.as_deref(),
+                state: core.state,
+            },
+            vars,
+            slots,
+            core,
+            strings,
+        }
     }
 
     pub(crate) fn invalidate(&mut self) {
@@ -221,28 +259,35 @@ impl<M: FmuModel> Instance<M> {
     }
 }
 
+/// An instance, borrowed field by field: the context of a model call next to the model it is passed to.
+pub(crate) struct Parts<'a, M: FmuModel> {
+    pub ctx: Ctx<'a>,
+    pub vars: &'a [Variable<M::Key>],
+    pub slots: &'a [Slot<M::Key>],
+    pub core: &'a mut Core<M>,
+    pub strings: &'a mut Vec<CString>,
+}
+
 /// The variable of a value reference, checked for its type.
 pub(crate) fn var<K>(
     vars: &[Variable<K>],
     vr: fmi2ValueReference,
     ty: Type,
-) -> Result<&Variable<K>, String> {
-    let v = vars
-        .get(vr as usize)
-        .ok_or_else(|| format!("unknown value reference {vr}"))?;
+) -> Result<&Variable<K>, FmuError> {
+    let v = vars.get(vr as usize).ok_or(FmuError::UnknownVr(vr))?;
     if v.ty != ty {
-        return Err(format!(
-            "value reference {vr} ({}) is a {} variable, not a {} one",
-            v.name,
-            v.ty.xml(),
-            ty.xml()
-        ));
+        return Err(FmuError::WrongType {
+            vr,
+            name: v.name.clone(),
+            is: v.ty.xml(),
+            wanted: ty.xml(),
+        });
     }
     Ok(v)
 }
 
 /// Whether the variable may be set in `state`.
-pub(crate) fn check_settable<K>(state: State, v: &Variable<K>) -> Result<(), String> {
+pub(crate) fn check_settable<K>(state: State, v: &Variable<K>) -> Result<(), FmuError> {
     let ok = match state {
         State::Instantiated | State::InitializationMode => v.is_settable_before_init(),
         State::StepComplete => v.is_settable_in_step(),
@@ -251,29 +296,36 @@ pub(crate) fn check_settable<K>(state: State, v: &Variable<K>) -> Result<(), Str
     if ok {
         return Ok(());
     }
+    let name = v.name.clone();
     Err(match v.causality {
-        Causality::Output => format!("{} is an output and cannot be set", v.name),
-        Causality::CalculatedParameter => {
-            format!("{} is a calculated parameter and cannot be set", v.name)
-        }
-        _ => format!(
-            "{} is a fixed parameter: it can only be set before fmi2ExitInitializationMode \
-             (the instance is in state {}; fmi2Reset goes back to Instantiated)",
-            v.name,
-            state.name()
-        ),
+        Causality::Output => FmuError::SetOutput(name),
+        Causality::CalculatedParameter => FmuError::SetCalculated(name),
+        _ => FmuError::SetFixed {
+            name,
+            state: state.name(),
+        },
     })
 }
 
 impl<M: FmuModel> Snapshot<M> {
-    unsafe fn from_ptr<'a>(s: fmi2FMUstate) -> Result<&'a mut Snapshot<M>, String> {
+    /// The snapshot behind an FMU-state pointer, if it is one of ours (a freed one usually is caught: its
+    /// magic number is cleared before the memory is released).
+    ///
+    /// # Safety
+    /// `s` is null, an `fmi2FMUstate` of `fmi2GetFMUstate` of this model not yet freed, or a pointer to at
+    /// least `size_of::<u64>()` readable, aligned bytes (what the importer passes by the FMI contract).
+    unsafe fn from_ptr<'a>(s: fmi2FMUstate) -> Result<&'a mut Snapshot<M>, FmuError> {
         if s.is_null() {
-            return Err("the FMU state is NULL".into());
+            return Err(FmuError::Null("the FMU state"));
         }
-        let snap = &mut *(s as *mut Snapshot<M>);
-        if snap.magic != SNAPSHOT_MAGIC {
-            return Err("the pointer is not an FMU state of this FMU (or it was freed)".into());
+        // SAFETY: by the contract, at least the u64 at `s` is readable; for a snapshot of ours it is the
+        // magic number (the first field, `repr(C)`), read before any reference is made.
+        let magic = unsafe { (s as *const u64).read() };
+        if magic != SNAPSHOT_MAGIC {
+            return Err(FmuError::NotFmuState);
         }
-        Ok(snap)
+        // SAFETY: the `Box::into_raw` of a `Snapshot<M>` of `get_fmu_state`, not freed (freeing clears the
+        // magic number first), used only during this call.
+        Ok(unsafe { &mut *(s as *mut Snapshot<M>) })
     }
 }

@@ -6,6 +6,7 @@
 //! own copy of the standard library, so the hook applies to the FMU's own code only, never to the host's
 //! panics. The rlib never installs it (a Rust host linking the layer directly keeps its own hook).
 
+use crate::error::FmuError;
 use std::any::Any;
 use std::cell::RefCell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -37,11 +38,13 @@ fn payload_message(p: &(dyn Any + Send)) -> String {
     }
 }
 
-/// Runs `f`; a panic becomes `Err(message)`.
-pub fn guard<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+/// Runs `f`; a panic becomes [`FmuError::Panic`] with its message.
+pub fn guard<T>(f: impl FnOnce() -> T) -> Result<T, FmuError> {
     catch_unwind(AssertUnwindSafe(f)).map_err(|payload| {
-        LAST_PANIC
-            .with(|p| p.borrow_mut().take())
-            .unwrap_or_else(|| payload_message(payload.as_ref()))
+        FmuError::Panic(
+            LAST_PANIC
+                .with(|p| p.borrow_mut().take())
+                .unwrap_or_else(|| payload_message(payload.as_ref())),
+        )
     })
 }

@@ -5,6 +5,7 @@
 use super::api;
 use super::types::*;
 use super::{Instance, State};
+use crate::error::FmuError;
 use crate::model::{Ctx, FmuModel, ModelInfo, StepOk};
 use crate::variables::*;
 use crate::xml;
@@ -40,10 +41,8 @@ impl FmuModel for Toy {
     fn info() -> ModelInfo {
         ModelInfo {
             model_identifier: "toy",
-            model_name: "toy",
             description: "a toy model of the layer's tests",
             variable_step: true,
-            default_start: 0.0,
             default_stop: 1.0,
             default_step: 0.1,
         }
@@ -80,62 +79,65 @@ impl FmuModel for Toy {
         }
     }
 
-    fn get_real(&mut self, key: K, _ctx: &Ctx) -> Result<f64, String> {
+    fn get_real(&mut self, key: K, _ctx: &Ctx) -> Result<f64, FmuError> {
         Ok(match key {
             K::Gain => self.gain,
             K::Tune => self.tune,
             K::U => self.u,
             K::Y => self.y,
             K::Twice => 2.0 * self.gain,
-            other => return Err(format!("{other:?}")),
+            other => return Err(FmuError::not_of_type(other, "Real")),
         })
     }
 
-    fn set_real(&mut self, key: K, v: f64, _ctx: &Ctx) -> Result<(), String> {
+    fn set_real(&mut self, key: K, v: f64, _ctx: &Ctx) -> Result<(), FmuError> {
         match key {
             K::Gain => self.gain = v,
             K::Tune => self.tune = v,
             K::U => self.u = v,
-            other => return Err(format!("{other:?}")),
+            other => return Err(FmuError::not_of_type(other, "Real")),
         }
         Ok(())
     }
 
-    fn get_integer(&mut self, _key: K, _ctx: &Ctx) -> Result<i32, String> {
+    fn get_integer(&mut self, _key: K, _ctx: &Ctx) -> Result<i32, FmuError> {
         Ok(self.mode)
     }
 
-    fn set_integer(&mut self, _key: K, v: i32, _ctx: &Ctx) -> Result<(), String> {
+    fn set_integer(&mut self, _key: K, v: i32, _ctx: &Ctx) -> Result<(), FmuError> {
         self.mode = v;
         Ok(())
     }
 
-    fn get_boolean(&mut self, _key: K, _ctx: &Ctx) -> Result<bool, String> {
+    fn get_boolean(&mut self, _key: K, _ctx: &Ctx) -> Result<bool, FmuError> {
         Ok(self.flag)
     }
 
-    fn set_boolean(&mut self, _key: K, v: bool, _ctx: &Ctx) -> Result<(), String> {
+    fn set_boolean(&mut self, _key: K, v: bool, _ctx: &Ctx) -> Result<(), FmuError> {
         self.flag = v;
         Ok(())
     }
 
-    fn get_string(&mut self, _key: K, _ctx: &Ctx) -> Result<String, String> {
+    fn get_string(&mut self, _key: K, _ctx: &Ctx) -> Result<String, FmuError> {
         Ok(self.label.clone())
     }
 
-    fn set_string(&mut self, _key: K, v: &str, _ctx: &Ctx) -> Result<(), String> {
+    fn set_string(&mut self, _key: K, v: &str, _ctx: &Ctx) -> Result<(), FmuError> {
         self.label = v.to_owned();
         Ok(())
     }
 
-    fn initialize(&mut self, _ctx: &Ctx) -> Result<(), String> {
+    fn initialize(&mut self, _ctx: &Ctx) -> Result<(), FmuError> {
         if self.gain < 0.0 {
-            return Err("negative gain".into());
+            return Err(FmuError::NotPositive {
+                name: "gain",
+                got: self.gain,
+            });
         }
         Ok(())
     }
 
-    fn do_step(&mut self, t: f64, _h: f64, _ctx: &Ctx) -> Result<StepOk, String> {
+    fn do_step(&mut self, t: f64, _h: f64, _ctx: &Ctx) -> Result<StepOk, FmuError> {
         if self.u == 13.0 {
             panic!("unlucky input at t = {t}");
         }
@@ -156,18 +158,22 @@ const U: u32 = 5;
 const Y: u32 = 6;
 const TWICE: u32 = 7;
 
+/// Callbacks without a logger: the toy's messages are dropped.
+const NO_CALLBACKS: fmi2CallbackFunctions = fmi2CallbackFunctions {
+    logger: None,
+    allocateMemory: None,
+    freeMemory: None,
+    stepFinished: None,
+    componentEnvironment: ptr::null_mut(),
+};
+
 struct Toy1(fmi2Component);
 
 impl Toy1 {
     fn new() -> Toy1 {
         let guid = CString::new(xml::guid::<Toy>()).unwrap();
-        let f = fmi2CallbackFunctions {
-            logger: None,
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: ptr::null_mut(),
-        };
+        let f = NO_CALLBACKS;
+        // SAFETY: valid NUL-terminated strings and callbacks for the duration of the call.
         let c = unsafe {
             api::instantiate::<Toy>(
                 c"toy".as_ptr(),
@@ -185,29 +191,52 @@ impl Toy1 {
 
     fn in_state(s: State) -> Toy1 {
         let t = Toy1::new();
-        unsafe {
-            match s {
-                State::Instantiated => {}
-                State::InitializationMode => {
-                    assert_eq!(api::enter_initialization_mode::<Toy>(t.0), fmi2OK)
-                }
-                State::StepComplete => {
-                    assert_eq!(api::enter_initialization_mode::<Toy>(t.0), fmi2OK);
-                    assert_eq!(api::exit_initialization_mode::<Toy>(t.0), fmi2OK);
-                }
-                State::Terminated => {
-                    assert_eq!(api::enter_initialization_mode::<Toy>(t.0), fmi2OK);
-                    assert_eq!(api::exit_initialization_mode::<Toy>(t.0), fmi2OK);
-                    assert_eq!(api::terminate::<Toy>(t.0), fmi2OK);
-                }
-                State::Error => assert_eq!(api::do_step::<Toy>(t.0, 0.0, 0.1, 0), fmi2Error),
+        let steps: &[Call] = match s {
+            State::Instantiated => &[],
+            State::InitializationMode => &[Toy1::enter],
+            State::StepComplete => &[Toy1::enter, Toy1::exit],
+            State::Terminated => &[Toy1::enter, Toy1::exit, Toy1::terminate],
+            State::Error => {
+                assert_eq!(t.step(0.0, 0.1), fmi2Error);
+                &[]
             }
+        };
+        for f in steps {
+            assert_eq!(f(&t), fmi2OK);
         }
         assert_eq!(t.state(), s);
         t
     }
 
+    /// A function of the toy's API that takes only the component.
+    fn call(&self, f: unsafe fn(fmi2Component) -> fmi2Status) -> fmi2Status {
+        // SAFETY: `self.0` is a live instance of the toy, and `f` one of its API functions.
+        unsafe { f(self.0) }
+    }
+
+    fn enter(&self) -> fmi2Status {
+        self.call(api::enter_initialization_mode::<Toy>)
+    }
+
+    fn exit(&self) -> fmi2Status {
+        self.call(api::exit_initialization_mode::<Toy>)
+    }
+
+    fn terminate(&self) -> fmi2Status {
+        self.call(api::terminate::<Toy>)
+    }
+
+    fn reset(&self) -> fmi2Status {
+        self.call(api::reset::<Toy>)
+    }
+
+    fn step(&self, t: f64, h: f64) -> fmi2Status {
+        // SAFETY: a live instance; scalars only.
+        unsafe { api::do_step::<Toy>(self.0, t, h, 0) }
+    }
+
     fn state(&self) -> State {
+        // SAFETY: a live instance of the toy, not otherwise borrowed during this call.
         unsafe { Instance::<Toy>::from_ptr(self.0) }
             .unwrap()
             .core
@@ -215,18 +244,37 @@ impl Toy1 {
     }
 
     fn set_real(&self, vr: u32, v: f64) -> fmi2Status {
+        // SAFETY: a live instance; one value reference and one value.
         unsafe { api::set_real::<Toy>(self.0, &vr, 1, &v) }
     }
 
     fn get_real(&self, vr: u32) -> (fmi2Status, f64) {
         let mut v = f64::NAN;
+        // SAFETY: a live instance; one value reference and one writable value.
         let s = unsafe { api::get_real::<Toy>(self.0, &vr, 1, &mut v) };
         (s, v)
+    }
+
+    /// `fmi2GetFMUstate` into `s` (NULL or a state of this toy).
+    fn get_state(&self, s: &mut fmi2FMUstate) -> fmi2Status {
+        // SAFETY: a live instance; `s` is a writable place holding NULL or one of the toy's states.
+        unsafe { api::get_fmu_state::<Toy>(self.0, s) }
+    }
+
+    fn set_state(&self, s: fmi2FMUstate) -> fmi2Status {
+        // SAFETY: a live instance; the tests pass only states of the toy.
+        unsafe { api::set_fmu_state::<Toy>(self.0, s) }
+    }
+
+    fn free_state(&self, s: &mut fmi2FMUstate) -> fmi2Status {
+        // SAFETY: a live instance; `s` holds NULL or a state of the toy not yet freed.
+        unsafe { api::free_fmu_state::<Toy>(self.0, s) }
     }
 }
 
 impl Drop for Toy1 {
     fn drop(&mut self) {
+        // SAFETY: the instance of `Toy1::new`, freed once.
         unsafe { api::free_instance::<Toy>(self.0) }
     }
 }
@@ -247,39 +295,29 @@ fn every_function_in_every_state_follows_the_table() {
     let table: Vec<(&str, Call, Vec<State>)> = vec![
         (
             "fmi2SetDebugLogging",
+            // SAFETY: a live instance; no categories with a NULL list.
             |t| unsafe { api::set_debug_logging::<Toy>(t.0, 1, 0, ptr::null()) },
             STATES.to_vec(),
         ),
         (
             "fmi2SetupExperiment",
+            // SAFETY: a live instance; scalars only.
             |t| unsafe { api::setup_experiment::<Toy>(t.0, 0, 0.0, 0.0, 0, 0.0) },
             vec![Instantiated],
         ),
         (
             "fmi2EnterInitializationMode",
-            |t| unsafe { api::enter_initialization_mode::<Toy>(t.0) },
+            Toy1::enter,
             vec![Instantiated],
         ),
         (
             "fmi2ExitInitializationMode",
-            |t| unsafe { api::exit_initialization_mode::<Toy>(t.0) },
+            Toy1::exit,
             vec![InitializationMode],
         ),
-        (
-            "fmi2Terminate",
-            |t| unsafe { api::terminate::<Toy>(t.0) },
-            vec![StepComplete],
-        ),
-        (
-            "fmi2Reset",
-            |t| unsafe { api::reset::<Toy>(t.0) },
-            STATES.to_vec(),
-        ),
-        (
-            "fmi2DoStep",
-            |t| unsafe { api::do_step::<Toy>(t.0, 0.0, 0.1, 0) },
-            vec![StepComplete],
-        ),
+        ("fmi2Terminate", Toy1::terminate, vec![StepComplete]),
+        ("fmi2Reset", Toy1::reset, STATES.to_vec()),
+        ("fmi2DoStep", |t| t.step(0.0, 0.1), vec![StepComplete]),
         (
             "fmi2GetReal",
             |t| t.get_real(U).0,
@@ -292,11 +330,11 @@ fn every_function_in_every_state_follows_the_table() {
         ),
         (
             "fmi2GetFMUstate",
-            |t| unsafe {
+            |t| {
                 let mut s = ptr::null_mut();
-                let r = api::get_fmu_state::<Toy>(t.0, &mut s);
+                let r = t.get_state(&mut s);
                 if r == fmi2OK {
-                    assert_eq!(api::free_fmu_state::<Toy>(t.0, &mut s), fmi2OK);
+                    assert_eq!(t.free_state(&mut s), fmi2OK);
                 }
                 r
             },
@@ -304,20 +342,21 @@ fn every_function_in_every_state_follows_the_table() {
         ),
         (
             "fmi2GetRealStatus",
-            |t| unsafe {
+            |t| {
                 let mut v = 0.0;
-                api::get_real_status::<Toy>(t.0, fmi2LastSuccessfulTime, &mut v)
+                // SAFETY: a live instance; one writable value.
+                unsafe { api::get_real_status::<Toy>(t.0, fmi2LastSuccessfulTime, &mut v) }
             },
             vec![StepComplete, Terminated],
         ),
         (
             "fmi2CancelStep",
-            |t| unsafe { api::cancel_step::<Toy>(t.0) },
+            |t| t.call(api::cancel_step::<Toy>),
             vec![],
         ),
         (
             "fmi2GetDirectionalDerivative",
-            |t| unsafe { api::get_directional_derivative::<Toy>(t.0) },
+            |t| t.call(api::get_directional_derivative::<Toy>),
             vec![],
         ),
     ];
@@ -339,17 +378,15 @@ fn every_function_in_every_state_follows_the_table() {
     }
     // The transitions.
     let t = Toy1::new();
-    unsafe {
-        assert_eq!(api::enter_initialization_mode::<Toy>(t.0), fmi2OK);
-        assert_eq!(t.state(), InitializationMode);
-        assert_eq!(api::exit_initialization_mode::<Toy>(t.0), fmi2OK);
-        assert_eq!(t.state(), StepComplete);
-        assert_eq!(api::do_step::<Toy>(t.0, 0.0, 0.1, 0), fmi2OK);
-        assert_eq!(t.state(), StepComplete);
-        assert_eq!(api::terminate::<Toy>(t.0), fmi2OK);
-        assert_eq!(t.state(), Terminated);
-        assert_eq!(api::reset::<Toy>(t.0), fmi2OK);
-        assert_eq!(t.state(), Instantiated);
+    for (call, then) in [
+        (Toy1::enter as Call, InitializationMode),
+        (Toy1::exit, StepComplete),
+        (|t| t.step(0.0, 0.1), StepComplete),
+        (Toy1::terminate, Terminated),
+        (Toy1::reset, Instantiated),
+    ] {
+        assert_eq!(call(&t), fmi2OK);
+        assert_eq!(t.state(), then);
     }
 }
 
@@ -362,7 +399,7 @@ fn variables_are_settable_by_causality_variability_and_state() {
         fmi2OK,
         "tunable parameters may be set in stepComplete"
     );
-    assert_eq!(unsafe { api::do_step::<Toy>(t.0, 0.0, 0.1, 0) }, fmi2OK);
+    assert_eq!(t.step(0.0, 0.1), fmi2OK);
     assert_eq!(t.get_real(Y), (fmi2OK, 7.0));
     assert_eq!(
         t.set_real(GAIN, 1.0),
@@ -385,6 +422,7 @@ fn variables_are_settable_by_causality_variability_and_state() {
     assert_eq!(t.set_real(99, 1.0), fmi2Error, "unknown value reference");
     let t = Toy1::new();
     assert_eq!(
+        // SAFETY: a live instance; no values, NULL arrays.
         unsafe { api::set_real::<Toy>(t.0, ptr::null(), 0, ptr::null()) },
         fmi2OK
     );
@@ -396,28 +434,21 @@ fn variables_are_settable_by_causality_variability_and_state() {
 fn a_panic_in_the_model_is_an_error_not_a_crash_and_reset_recovers() {
     let t = Toy1::in_state(State::StepComplete);
     assert_eq!(t.set_real(U, 13.0), fmi2OK);
-    assert_eq!(unsafe { api::do_step::<Toy>(t.0, 0.0, 0.1, 0) }, fmi2Error);
+    assert_eq!(t.step(0.0, 0.1), fmi2Error);
     assert_eq!(t.state(), State::Error);
-    unsafe {
-        assert_eq!(api::reset::<Toy>(t.0), fmi2OK);
-        assert_eq!(api::enter_initialization_mode::<Toy>(t.0), fmi2OK);
-        assert_eq!(api::exit_initialization_mode::<Toy>(t.0), fmi2OK);
-        assert_eq!(api::do_step::<Toy>(t.0, 0.0, 0.1, 0), fmi2OK);
-    }
+    assert_eq!(t.reset(), fmi2OK);
+    assert_eq!(t.enter(), fmi2OK);
+    assert_eq!(t.exit(), fmi2OK);
+    assert_eq!(t.step(0.0, 0.1), fmi2OK);
     // A warning is a status, not a state change.
     assert_eq!(t.set_real(U, 7.0), fmi2OK);
-    assert_eq!(
-        unsafe { api::do_step::<Toy>(t.0, 0.1, 0.1, 0) },
-        fmi2Warning
-    );
+    assert_eq!(t.step(0.1, 0.1), fmi2Warning);
     assert_eq!(t.state(), State::StepComplete);
     // An error of initialize() is reported as such.
     let t = Toy1::new();
     assert_eq!(t.set_real(GAIN, -1.0), fmi2OK);
-    unsafe {
-        assert_eq!(api::enter_initialization_mode::<Toy>(t.0), fmi2OK);
-        assert_eq!(api::exit_initialization_mode::<Toy>(t.0), fmi2Error);
-    }
+    assert_eq!(t.enter(), fmi2OK);
+    assert_eq!(t.exit(), fmi2Error);
 }
 
 #[test]
@@ -426,22 +457,28 @@ fn strings_are_copied_in_and_buffered_per_instance() {
     let text = CString::new("first % value").unwrap();
     let p = text.as_ptr();
     assert_eq!(
+        // SAFETY: a live instance; one value reference and one NUL-terminated string.
         unsafe { api::set_string::<Toy>(a.0, &LABEL, 1, &p) },
         fmi2OK
     );
     drop(text); // the FMU copied it
+    assert_eq!(a.enter(), fmi2OK);
+    assert_eq!(b.enter(), fmi2OK);
+    let (mut pa, mut pb) = (ptr::null(), ptr::null());
+    // SAFETY: live instances; one value reference and one writable pointer each.
     unsafe {
-        assert_eq!(api::enter_initialization_mode::<Toy>(a.0), fmi2OK);
-        assert_eq!(api::enter_initialization_mode::<Toy>(b.0), fmi2OK);
-        let (mut pa, mut pb) = (ptr::null(), ptr::null());
         assert_eq!(api::get_string::<Toy>(a.0, &LABEL, 1, &mut pa), fmi2OK);
         assert_eq!(api::get_string::<Toy>(b.0, &LABEL, 1, &mut pb), fmi2OK);
-        assert_eq!(CStr::from_ptr(pa).to_str().unwrap(), "first % value");
-        assert_eq!(CStr::from_ptr(pb).to_str().unwrap(), "a");
-        let mut m = 0;
-        assert_eq!(api::get_integer::<Toy>(a.0, &MODE, 1, &mut m), fmi2OK);
-        assert_eq!(m, 1);
     }
+    // SAFETY: the strings the instances returned, valid until their next fmi2GetString.
+    let (sa, sb) = unsafe { (CStr::from_ptr(pa), CStr::from_ptr(pb)) };
+    assert_eq!(sa.to_str().unwrap(), "first % value");
+    assert_eq!(sb.to_str().unwrap(), "a");
+    let mut m = 0;
+    // SAFETY: a live instance; one value reference and one writable value.
+    let s = unsafe { api::get_integer::<Toy>(a.0, &MODE, 1, &mut m) };
+    assert_eq!(s, fmi2OK);
+    assert_eq!(m, 1);
 }
 
 #[test]
@@ -449,78 +486,59 @@ fn an_fmu_state_saves_and_restores_everything_but_the_logger() {
     let t = Toy1::in_state(State::StepComplete);
     let mut s = ptr::null_mut();
     assert_eq!(t.set_real(U, 1.0), fmi2OK);
-    unsafe {
-        assert_eq!(api::do_step::<Toy>(t.0, 0.0, 0.1, 0), fmi2OK);
-        assert_eq!(api::get_fmu_state::<Toy>(t.0, &mut s), fmi2OK);
-        assert_eq!(t.set_real(U, 5.0), fmi2OK);
-        assert_eq!(api::do_step::<Toy>(t.0, 0.1, 0.1, 0), fmi2OK);
-        assert_eq!(t.get_real(Y), (fmi2OK, 10.0));
-        assert_eq!(api::terminate::<Toy>(t.0), fmi2OK);
-        assert_eq!(api::set_fmu_state::<Toy>(t.0, s), fmi2OK);
-        assert_eq!(t.state(), State::StepComplete);
-        assert_eq!(t.get_real(Y), (fmi2OK, 2.0));
-        // The time is restored: the next step starts at 0.1.
-        assert_eq!(api::do_step::<Toy>(t.0, 0.1, 0.1, 0), fmi2OK);
-        assert_eq!(api::free_fmu_state::<Toy>(t.0, &mut s), fmi2OK);
-        assert!(s.is_null());
-        assert_eq!(
-            api::free_fmu_state::<Toy>(t.0, &mut s),
-            fmi2OK,
-            "freeing NULL is a no-op"
-        );
-    }
+    assert_eq!(t.step(0.0, 0.1), fmi2OK);
+    assert_eq!(t.get_state(&mut s), fmi2OK);
+    assert_eq!(t.set_real(U, 5.0), fmi2OK);
+    assert_eq!(t.step(0.1, 0.1), fmi2OK);
+    assert_eq!(t.get_real(Y), (fmi2OK, 10.0));
+    assert_eq!(t.terminate(), fmi2OK);
+    assert_eq!(t.set_state(s), fmi2OK);
+    assert_eq!(t.state(), State::StepComplete);
+    assert_eq!(t.get_real(Y), (fmi2OK, 2.0));
+    // The time is restored: the next step starts at 0.1.
+    assert_eq!(t.step(0.1, 0.1), fmi2OK);
+    assert_eq!(t.free_state(&mut s), fmi2OK);
+    assert!(s.is_null());
+    assert_eq!(t.free_state(&mut s), fmi2OK, "freeing NULL is a no-op");
 }
 
 #[test]
 fn instantiate_checks_its_arguments() {
     let guid = CString::new(xml::guid::<Toy>()).unwrap();
-    let f = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: ptr::null_mut(),
+    let f = NO_CALLBACKS;
+    let mk = |name: &CStr, ty, guid: &CStr, res: Option<&CStr>, f: *const _| {
+        // SAFETY: NUL-terminated strings (or NULL) and NULL or valid callbacks, during the call.
+        unsafe {
+            api::instantiate::<Toy>(
+                name.as_ptr(),
+                ty,
+                guid.as_ptr(),
+                res.map_or(ptr::null(), |r| r.as_ptr()),
+                f,
+                0,
+                0,
+            )
+        }
     };
-    let mk = |name: &CStr, ty, guid: &CStr, res: Option<&CStr>| unsafe {
-        api::instantiate::<Toy>(
-            name.as_ptr(),
-            ty,
-            guid.as_ptr(),
-            res.map_or(ptr::null(), |r| r.as_ptr()),
-            &f,
-            0,
-            0,
-        )
-    };
-    assert!(mk(c"", fmi2CoSimulation, &guid, None).is_null());
-    assert!(mk(c"x", fmi2ModelExchange, &guid, None).is_null());
-    assert!(mk(c"x", fmi2CoSimulation, c"{wrong}", None).is_null());
-    assert!(mk(c"x", fmi2CoSimulation, &guid, Some(c"ftp://x/y")).is_null());
-    let ok = mk(
+    assert!(mk(c"", fmi2CoSimulation, &guid, None, &f).is_null());
+    assert!(mk(c"x", fmi2ModelExchange, &guid, None, &f).is_null());
+    assert!(mk(c"x", fmi2CoSimulation, c"{wrong}", None, &f).is_null());
+    assert!(mk(c"x", fmi2CoSimulation, &guid, Some(c"ftp://x/y"), &f).is_null());
+    assert!(mk(c"x", 1, &guid, None, ptr::null()).is_null());
+    let ok = Toy1(mk(
         c"x",
         fmi2CoSimulation,
         &guid,
         Some(c"file:///tmp/some%20dir/resources"),
-    );
-    assert!(!ok.is_null());
-    let inst = unsafe { Instance::<Toy>::from_ptr(ok) }.unwrap();
+        &f,
+    ));
+    assert!(!ok.0.is_null());
+    // SAFETY: the live instance just made, not otherwise borrowed.
+    let inst = unsafe { Instance::<Toy>::from_ptr(ok.0) }.unwrap();
     assert_eq!(
         inst.resources.as_deref(),
         Some(std::path::Path::new("/tmp/some dir/resources"))
     );
-    unsafe { api::free_instance::<Toy>(ok) };
-    assert!(unsafe {
-        api::instantiate::<Toy>(
-            c"x".as_ptr(),
-            1,
-            guid.as_ptr(),
-            ptr::null(),
-            ptr::null(),
-            0,
-            0,
-        )
-    }
-    .is_null());
 }
 
 #[test]

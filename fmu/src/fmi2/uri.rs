@@ -5,11 +5,15 @@
 //! reason: another scheme, a host other than `localhost`, a relative path, a query or fragment, a bad
 //! percent escape.
 
+use crate::error::FmuError;
 use std::path::PathBuf;
 
-/// The folder a `file:` URI names.
-pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
-    let bad = |why: &str| format!("fmuResourceLocation \"{uri}\": {why}");
+/// The folder a `file:` URI names; [`FmuError::ResourceUri`] with the reason when it names none.
+pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, FmuError> {
+    let bad = |why: &str| FmuError::ResourceUri {
+        uri: uri.to_owned(),
+        why: why.to_owned(),
+    };
     let Some(colon) = uri.find(':') else {
         return Err(bad("not a URI (expected file:///...)"));
     };
@@ -38,11 +42,16 @@ pub fn file_uri_to_path(uri: &str) -> Result<PathBuf, String> {
     if !path.starts_with('/') {
         return Err(bad("the path must be absolute"));
     }
-    let bytes = percent_decode(path).map_err(|e| bad(&e))?;
+    let bytes = percent_decode(path).map_err(|i| {
+        bad(&format!(
+            "bad percent escape at byte {i} (expected %XX with two hex digits)"
+        ))
+    })?;
     Ok(bytes_to_path(bytes))
 }
 
-fn percent_decode(s: &str) -> Result<Vec<u8>, String> {
+/// The bytes of a percent-encoded path; the error is the position of a bad escape.
+fn percent_decode(s: &str) -> Result<Vec<u8>, usize> {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
@@ -57,11 +66,7 @@ fn percent_decode(s: &str) -> Result<Vec<u8>, String> {
                     out.push((h * 16 + l) as u8);
                     i += 3;
                 }
-                _ => {
-                    return Err(format!(
-                        "bad percent escape at byte {i} (expected %XX with two hex digits)"
-                    ))
-                }
+                _ => return Err(i),
             }
         } else {
             out.push(b[i]);
@@ -107,7 +112,7 @@ mod tests {
 
     #[test]
     fn rejected_forms_name_the_reason() {
-        let e = |s: &str| file_uri_to_path(s).unwrap_err();
+        let e = |s: &str| file_uri_to_path(s).unwrap_err().to_string();
         assert!(e("/tmp/x").contains("not a URI"));
         assert!(e("http://example.org/x").contains("scheme"));
         assert!(e("file://server/share").contains("not local"));

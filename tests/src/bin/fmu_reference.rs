@@ -1,5 +1,5 @@
 //! `fmu-reference [--out FILE] [--time N]`: the in-process reference of the FMU co-simulation — the study's
-//! Controller 3 + PVC run of scenario 1 made by `tspvc_sim::run::run` — as JSON: every tick's commanded
+//! Controller 3 + PVC run of scenario 1 made by `tspvc_plant_sim::run::run` — as JSON: every tick's commanded
 //! torque and phase, the run's metrics, T_nom and q_start. `--time N` also runs it N more times and
 //! reports the median wall time of one whole closed-loop run (plan excluded).
 //!
@@ -8,7 +8,8 @@
 use serde_json::json;
 use std::process::ExitCode;
 use std::time::Instant;
-use tspvc_tests::reference::{torques, Scenario, K_GAMMA_C3};
+use tspvc_controller::paper;
+use tspvc_tests::reference::{torques, Scenario};
 
 fn main() -> ExitCode {
     let mut out: Option<String> = None;
@@ -42,8 +43,12 @@ fn main() -> ExitCode {
     times.sort_by(f64::total_cmp);
     let median = (!times.is_empty()).then(|| times[times.len() / 2]);
     let doc = json!({
-        "scenario": "study scenario 1 (controller model lengths x 1.05), Controller 3 + PVC, k_gamma = 12",
-        "k_gamma": K_GAMMA_C3,
+        "scenario": format!(
+            "study scenario 1 (controller model lengths x {}), Controller 3 + PVC, k_gamma = {}",
+            paper::MODEL_LENGTH_SCALE,
+            sc.ctrl.k_gamma()
+        ),
+        "k_gamma": sc.ctrl.k_gamma(),
         "dt": sc.ctrl.dt,
         "t_nom": sc.plan.t_nom(),
         "q_start": sc.q_start(),
