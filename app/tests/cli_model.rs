@@ -197,3 +197,79 @@ fn bad_model_file_is_reported_with_its_field() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_setup_file_is_layered_under_the_flags() {
+    // The same setup file for `plan` and `run`: [model] and [plan] from the file, a flag wins over it.
+    let dir = std::env::temp_dir().join(format!("tspvc-cli-setup-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("setup.toml");
+    std::fs::write(
+        &f,
+        "[model]\nlength_scale = 1.0\n[plan]\ngrid_intervals = 400\n[controller]\ncontroller = 2\n\
+         [plant]\nmass_scale = 1.1\n[run]\ntail_ticks = 0\n",
+    )
+    .unwrap();
+    let f = f.to_str().unwrap();
+    let t_nom = |args: &[&str]| -> f64 {
+        let out = dir.join("plan.json");
+        let mut a = vec!["plan", "--out", out.to_str().unwrap()];
+        a.extend_from_slice(args);
+        let (code, _, err) = tspvc(&a);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        assert!(v["s"].as_array().unwrap().len() > 1);
+        v["T_nom"].as_f64().unwrap()
+    };
+    let default = t_nom(&[]);
+    let exact = t_nom(&["--length-scale", "1.0"]);
+    // `plan` takes [model] and [plan] of the file (the file's [plant] and [run] are for `run`, and plan
+    // refuses them: it has no plant).
+    let plan_only = dir.join("plan-only.toml");
+    std::fs::write(&plan_only, "[model]\nlength_scale = 1.0\n").unwrap();
+    let from_file = t_nom(&["--config", plan_only.to_str().unwrap()]);
+    assert_eq!(from_file, exact, "[model] length_scale of the file");
+    let flag_wins = t_nom(&[
+        "--config",
+        plan_only.to_str().unwrap(),
+        "--length-scale",
+        "1.05",
+    ]);
+    assert_eq!(flag_wins, default, "--length-scale over the file");
+    let (code, _, err) = tspvc(&["plan", "--config", f]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("plant") && err.contains("no such table"),
+        "{err}"
+    );
+    // `run` takes all of it: Controller 2 on the exact model, plant masses x 1.1, 400 TOPP intervals.
+    let (code, out, err) = tspvc(&["run", "--config", f, "--no-files", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let m: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for k in [
+        "completed",
+        "T",
+        "dP",
+        "rmse_pos_mm",
+        "max_torque_excess_Nm",
+        "settle_ticks",
+    ] {
+        assert!(m.get(k).is_some(), "run --json has {k}: {m}");
+    }
+    let (_, text, _) = tspvc(&["run", "--config", f, "--no-files"]);
+    assert!(
+        text.starts_with("Controller 2 + PVC") && text.contains("plant masses x 1.1"),
+        "{text}"
+    );
+    assert!(text.contains("controller model lengths x 1"), "{text}");
+    // A flag over the file, and a bad key of the file named with its line.
+    let (_, text, _) = tspvc(&["run", "--config", f, "--no-files", "--controller", "3"]);
+    assert!(text.starts_with("Controller 3 + PVC"), "{text}");
+    std::fs::write(dir.join("bad.toml"), "[controller]\nk_gama = 1.0\n").unwrap();
+    let bad = dir.join("bad.toml");
+    let (code, _, err) = tspvc(&["run", "--config", bad.to_str().unwrap(), "--no-files"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("k_gama") && err.contains("line 2"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -5,7 +5,7 @@
 
 use tspvc_controller::approach::ApproachError;
 use tspvc_controller::plan::PlanError;
-use tspvc_controller::setup::SetupError;
+use tspvc_controller::setup::{SetupError, UsageError};
 use tspvc_fmi_host::HostError;
 use tspvc_plant_sim::plant::PlantError;
 use tspvc_record::RecorderError;
@@ -13,8 +13,8 @@ use tspvc_record::RecorderError;
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
     /// A bad command-line argument; the message names it.
-    #[error("{0}")]
-    Argument(String),
+    #[error(transparent)]
+    Argument(#[from] UsageError),
     #[error(transparent)]
     Setup(#[from] SetupError),
     /// `controller --fmu FILE` that does not load.
@@ -57,6 +57,11 @@ pub enum NodeError {
 }
 
 impl NodeError {
+    /// A bad argument; `msg` names it.
+    pub fn argument(msg: impl Into<String>) -> NodeError {
+        NodeError::Argument(UsageError(msg.into()))
+    }
+
     /// 2: a bad argument or setup (nothing ran); 1: a failure while running.
     pub fn exit_code(&self) -> u8 {
         match self {

@@ -50,12 +50,12 @@ pub fn config(args: &CommonArgs, role: Role) -> Result<zenoh::Config, NodeError>
     let from_file = args.zenoh_config.is_some();
     let mut c = match &args.zenoh_config {
         Some(p) => zenoh::Config::from_file(p)
-            .map_err(|e| NodeError::Argument(format!("--zenoh-config {}: {e}", p.display())))?,
+            .map_err(|e| NodeError::argument(format!("--zenoh-config {}: {e}", p.display())))?,
         None => zenoh::Config::default(),
     };
     let set = |c: &mut zenoh::Config, key: &str, value: &str| {
         c.insert_json5(key, value)
-            .map_err(|e| NodeError::Argument(format!("zenoh configuration {key} = {value}: {e}")))
+            .map_err(|e| NodeError::argument(format!("zenoh configuration {key} = {value}: {e}")))
     };
     set(&mut c, "scouting/multicast/enabled", "false")?;
     if !from_file {
@@ -99,7 +99,7 @@ pub fn config(args: &CommonArgs, role: Role) -> Result<zenoh::Config, NodeError>
 /// Opens the session (sync API: no application runtime).
 pub fn open(args: &CommonArgs, role: Role) -> Result<zenoh::Session, NodeError> {
     crate::protocol::check_robot_name(&args.robot)
-        .map_err(|e| NodeError::Argument(e.to_string()))?;
+        .map_err(|e| NodeError::argument(e.to_string()))?;
     let c = config(args, role)?;
     zenoh::open(c)
         .wait()

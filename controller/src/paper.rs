@@ -258,3 +258,62 @@ pub fn published_row(scenario: &Scenario, controller: u8, pvc: bool) -> Option<P
     let c = (controller as usize).checked_sub(1).filter(|&c| c < 3)?;
     Some(table[c + if pvc { 3 } else { 0 }])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::setup::{NoTable, Setup};
+
+    #[derive(Debug, Default, serde::Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    struct Plant {
+        mass_scale: f64,
+    }
+
+    #[test]
+    fn a_scenario_fills_only_what_nothing_else_sets() {
+        let sc2 = Scenario::by_number(2).unwrap();
+        assert!(sc2.mass_error());
+        assert!(Scenario::by_number(3).is_err());
+        // Controller 2 in scenario 2: the paper's 2200, and the plant's masses x 1.1.
+        let mut o = Overrides::new();
+        o.set("controller.controller", 2);
+        sc2.fill(None, &mut o, true);
+        let s: Setup<Plant, NoTable> = Setup::build(None, &o).unwrap();
+        assert_eq!(s.controller.k_gamma(), 2200.0);
+        assert_eq!(s.plant.mass_scale, 1.1);
+        // A value the file sets wins over the scenario; an override over both.
+        let f = SetupFile::parse::<Plant, NoTable>(
+            "[plant]\nmass_scale = 1.2\n[controller]\ncontroller = 2\nk_gamma = 5.0\n",
+            "s.toml",
+            None,
+        )
+        .unwrap();
+        let mut o = Overrides::new();
+        sc2.fill(Some(&f), &mut o, true);
+        let s: Setup<Plant, NoTable> = Setup::build(Some(&f), &o).unwrap();
+        assert_eq!((s.controller.k_gamma(), s.plant.mass_scale), (5.0, 1.2));
+        // Without a plant only k_gamma is filled (a controller-only tool has no [plant] table).
+        let mut o = Overrides::new();
+        sc2.fill(None, &mut o, false);
+        let s: Setup = Setup::build(None, &o).unwrap();
+        assert_eq!(s.controller.k_gamma(), 12.0, "Controller 3 by default");
+    }
+
+    #[test]
+    fn the_published_tables_have_every_run() {
+        for sc in &SCENARIOS {
+            for c in 1..=3 {
+                for pvc in [false, true] {
+                    let r = published_row(sc, c, pvc).unwrap();
+                    assert!(r.rmse_pos_mm > 0.0 && r.t > 0.5);
+                    assert_eq!(r.k_gamma.is_some(), pvc);
+                }
+            }
+        }
+        assert!(published_row(&SCENARIOS[0], 4, true).is_none());
+        let sc2 = &SCENARIOS[1];
+        assert_eq!(published_row(sc2, 2, true).unwrap().k_gamma, Some(2200.0));
+        assert_eq!(sc2.k_gamma(Nullspace::Damping), 2200.0);
+    }
+}

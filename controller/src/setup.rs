@@ -382,6 +382,13 @@ impl<P, R> Setup<P, R> {
     }
 }
 
+/// A bad value of an option (a command-line flag, a node's option); the message names the option and what
+/// is wrong, e.g. `--grid: must be at least 2, got 1`. The one usage error of the project's tools: they exit
+/// with code 2 on it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
 /// A text that should be seven comma-separated finite numbers (a joint vector on a command line or in a
 /// message) and is not: says what is wrong and with which joint.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

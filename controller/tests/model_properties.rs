@@ -201,6 +201,21 @@ fn model_file_errors_name_what_is_wrong_and_where() {
         s.replacen("mass = 4.970684", "mass = 4.970684\nmas = 1.0", 1)
     }));
     assert!(e.contains("mas"), "{e}");
+    // The ready pose: one angle per joint, inside the limits.
+    let e = msg(edited(|s| {
+        s.replacen("ready = [0.0, -0.3,", "ready = [-0.3,", 1)
+    }));
+    assert!(
+        e.contains("ready") && e.contains("expected 7 joint angles, found 6"),
+        "{e}"
+    );
+    let e = msg(edited(|s| {
+        s.replacen("-2.2, 0.0, 2.0,", "0.5, 0.0, 2.0,", 1)
+    }));
+    assert!(
+        e.contains("ready[3]") && e.contains("joint 4 at 0.5 is outside its limits"),
+        "{e}"
+    );
     let e = msg(tspvc_controller::files::read_model("no/such/model.toml"));
     assert!(e.contains("no/such/model.toml"), "{e}");
 }
@@ -246,4 +261,23 @@ fn forward_kinematics_of_general_dh_angles_matches_the_product_of_transforms() {
         t *= nalgebra::Matrix4::new_translation(&nalgebra::Vector3::new(0.0, 0.0, desc.tcp_offset));
         assert!((t - tcp.to_homogeneous()).abs().max() < 1e-12);
     }
+}
+
+#[test]
+fn the_ready_pose_comes_from_the_model_file_or_the_middle_of_the_ranges() {
+    let m = Model::panda();
+    let qr = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, std::f64::consts::FRAC_PI_4];
+    assert_eq!(
+        m.ready,
+        Vector7::from(qr),
+        "the bundled Panda's ready pose is qr"
+    );
+    let without = Model::from_toml_str(
+        &PANDA_TOML.replacen("ready = [", "# ready = [", 1),
+        "no-ready.toml",
+    )
+    .unwrap();
+    assert_eq!(without.ready, without.q_mid());
+    // Perturbations keep it.
+    assert_eq!(m.perturbed(1.05, 1.1).unwrap().ready, m.ready);
 }

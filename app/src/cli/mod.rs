@@ -22,7 +22,7 @@ use tspvc_controller::paper::{Scenario, UnknownScenario};
 use tspvc_controller::path::PathError;
 use tspvc_controller::plan::PlanError;
 use tspvc_controller::setup::{
-    parse_joint_vector as parse_joints, Overrides, Setup, SetupError, SetupFile,
+    parse_joint_vector as parse_joints, Overrides, Setup, SetupError, SetupFile, UsageError,
 };
 use tspvc_plant_sim::run::RunError;
 
@@ -32,8 +32,8 @@ use tspvc_plant_sim::run::RunError;
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
     /// A bad command-line argument; the message names it.
-    #[error("{0}")]
-    Usage(String),
+    #[error(transparent)]
+    Usage(#[from] UsageError),
     #[error(transparent)]
     Model(#[from] ModelError),
     #[error(transparent)]
@@ -78,13 +78,13 @@ impl CliError {
 
 impl From<UnknownScenario> for CliError {
     fn from(e: UnknownScenario) -> Self {
-        CliError::Usage(format!("--scenario: {e}"))
+        usage(format!("--scenario: {e}"))
     }
 }
 
 /// A usage error naming the argument.
 pub fn usage(msg: impl Into<String>) -> CliError {
-    CliError::Usage(msg.into())
+    CliError::Usage(UsageError(msg.into()))
 }
 
 /// Parses `N1,...,N7` into a joint vector; errors name the argument and the offending value.

@@ -225,7 +225,7 @@ pub fn run(a: &RecordArgs, stop: &AtomicBool) -> Result<RecordSummary, NodeError
         "zstd" => Compression::Zstd,
         "none" => Compression::None,
         other => {
-            return Err(NodeError::Argument(format!(
+            return Err(NodeError::argument(format!(
                 "--compression: unknown \"{other}\" (use zstd or none)"
             )))
         }

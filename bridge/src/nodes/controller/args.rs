@@ -113,7 +113,7 @@ fn positive(name: &str, v: f64) -> Result<f64, NodeError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(NodeError::Argument(format!(
+        Err(NodeError::argument(format!(
             "{name}: must be a positive number, got {v}"
         )))
     }
@@ -125,7 +125,7 @@ impl ControllerArgs {
         let mut o = Overrides::new();
         if let Some(n) = self.controller {
             let c = Nullspace::try_from(n)
-                .map_err(|e| NodeError::Argument(format!("--controller: {e}")))?;
+                .map_err(|e| NodeError::argument(format!("--controller: {e}")))?;
             o.set("controller.controller", c.number() as i64);
         }
         if let Some(v) = self.pvc {
@@ -159,11 +159,11 @@ impl ControllerArgs {
         };
         let n = self.scenario.unwrap_or(1);
         let scenario =
-            Scenario::by_number(n).map_err(|e| NodeError::Argument(format!("--scenario: {e}")))?;
+            Scenario::by_number(n).map_err(|e| NodeError::argument(format!("--scenario: {e}")))?;
         scenario.fill(file.as_ref(), &mut o, false);
         let setup: Setup = Setup::build(file.as_ref(), &o)?;
         let nominal = files::read_model_or_panda(setup.model.file.as_deref())
-            .map_err(|e| NodeError::Argument(e.to_string()))?;
+            .map_err(|e| NodeError::argument(e.to_string()))?;
         let plan = Arc::new(setup.plan(&nominal)?);
         Ok(Settings { setup, plan })
     }

@@ -299,7 +299,7 @@ fn positive(name: &str, v: f64) -> Result<f64, NodeError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(NodeError::Argument(format!(
+        Err(NodeError::argument(format!(
             "{name}: must be a positive number, got {v}"
         )))
     }
@@ -310,7 +310,7 @@ pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     let mut o = Overrides::new();
     if let Some(n) = a.scenario {
         let sc = tspvc_controller::paper::Scenario::by_number(n)
-            .map_err(|e| NodeError::Argument(format!("--scenario: {e}")))?;
+            .map_err(|e| NodeError::argument(format!("--scenario: {e}")))?;
         o.set("plant.mass_scale", sc.plant_mass_scale);
     }
     if let Some(v) = a.mass_scale {
@@ -336,18 +336,18 @@ pub fn run(a: &PlantArgs, stop: &AtomicBool) -> Result<PlantStatus, NodeError> {
     positive("--command-timeout-ms", a.command_timeout_ms)?;
     positive("--republish-ms", a.republish_ms)?;
     if !(a.safe_damping.is_finite() && a.safe_damping >= 0.0) {
-        return Err(NodeError::Argument(format!(
+        return Err(NodeError::argument(format!(
             "--safe-damping: must be a non-negative number, got {}",
             a.safe_damping
         )));
     }
     let nominal = Model::panda();
     let q0 = match &a.q0 {
-        Some(t) => parse_joint_vector(t).map_err(|e| NodeError::Argument(format!("--q0: {e}")))?,
+        Some(t) => parse_joint_vector(t).map_err(|e| NodeError::argument(format!("--q0: {e}")))?,
         None => nominal.ready,
     };
     if let Some((i, v)) = nominal.first_outside_limits(&q0) {
-        return Err(NodeError::Argument(format!(
+        return Err(NodeError::argument(format!(
             "--q0: joint {} at {v} rad is outside its limits",
             i + 1
         )));
