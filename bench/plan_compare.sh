@@ -6,7 +6,7 @@
 #   bench/plan_compare.sh --no-cargo reuse the last criterion results in target/criterion/plan/
 #
 # Steps: scripts/pyenv.sh; cargo bench -p tspvc-controller --bench plan -- --noplot;
-# cargo build --release -p tspvc-plant-sim --bin tspvc (the Python script takes its problem from `tspvc plan`);
+# cargo build --release -p tspvc-app --bin tspvc (the Python script takes its problem from `tspvc plan`);
 # .venv/bin/python bench/toppra_bench.py. Criterion medians are read from
 # target/criterion/plan/<name>/new/estimates.json. Logs go to stderr, the table to stdout (and to
 # target/bench-plan.md).
@@ -35,8 +35,8 @@ if [ "$CARGO" = 1 ]; then
     log "cargo bench -p tspvc-controller --bench plan -- --noplot"
     cargo bench -p tspvc-controller --bench plan -- --noplot >&2
 fi
-log "cargo build --release -p tspvc-plant-sim --bin tspvc"
-cargo build --release -p tspvc-plant-sim --bin tspvc >&2
+log "cargo build --release -p tspvc-app --bin tspvc"
+cargo build --release -p tspvc-app --bin tspvc >&2
 
 TOPPRA_JSON="$TARGET/bench-plan-toppra.json"
 log "bench/toppra_bench.py"

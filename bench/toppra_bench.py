@@ -46,7 +46,7 @@ def load_problem(args) -> dict:
             return json.load(f)
     exe = Path(os.environ.get("TSPVC_BIN", ROOT / "target" / "release" / "tspvc"))
     if not exe.is_file():
-        sys.exit(f"toppra_bench: {exe} not found; build it with `cargo build --release -p tspvc-plant-sim --bin tspvc`")
+        sys.exit(f"toppra_bench: {exe} not found; build it with `cargo build --release -p tspvc-app --bin tspvc`")
     with tempfile.TemporaryDirectory() as d:
         coef = Path(d) / "coef.json"
         subprocess.run(

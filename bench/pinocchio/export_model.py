@@ -178,7 +178,7 @@ def main(argv=None) -> int:
         model_path = ROOT / DEFAULT_MODEL
         if not model_path.exists():
             print(f"export_model: error: no model file given and {DEFAULT_MODEL} does not exist; "
-                  f"pass one, e.g. ../shared/panda/panda.json", file=sys.stderr)
+                  f"pass one (a JSON file of the Panda's parameters)", file=sys.stderr)
             return 2
     else:
         model_path = resolve(a.model)

@@ -152,31 +152,25 @@ impl<'a> CdrReader<'a> {
         Ok(b)
     }
 
+    /// The next `N` bytes in the message's byte order, aligned to `N`.
+    fn word<const N: usize>(&mut self, what: &'static str) -> Result<[u8; N], CdrError> {
+        let mut b = self.take::<N>(what)?;
+        if !self.little {
+            b.reverse();
+        }
+        Ok(b)
+    }
+
     pub fn u32(&mut self, what: &'static str) -> Result<u32, CdrError> {
-        let b = self.take::<4>(what)?;
-        Ok(if self.little {
-            u32::from_le_bytes(b)
-        } else {
-            u32::from_be_bytes(b)
-        })
+        Ok(u32::from_le_bytes(self.word(what)?))
     }
 
     pub fn i32(&mut self, what: &'static str) -> Result<i32, CdrError> {
-        let b = self.take::<4>(what)?;
-        Ok(if self.little {
-            i32::from_le_bytes(b)
-        } else {
-            i32::from_be_bytes(b)
-        })
+        Ok(i32::from_le_bytes(self.word(what)?))
     }
 
     pub fn f64(&mut self, what: &'static str) -> Result<f64, CdrError> {
-        let b = self.take::<8>(what)?;
-        Ok(if self.little {
-            f64::from_le_bytes(b)
-        } else {
-            f64::from_be_bytes(b)
-        })
+        Ok(f64::from_le_bytes(self.word(what)?))
     }
 
     /// A sequence length, checked against the bytes left (each element needs at least `min_size`).

@@ -125,30 +125,26 @@ pub fn ros2msg_definition(type_name: &str) -> Option<String> {
     Some(text)
 }
 
-fn write_header(w: &mut CdrWriter, h: &Header) {
-    w.i32(h.stamp.sec);
-    w.u32(h.stamp.nanosec);
-    w.string(&h.frame_id);
+/// Starts a message with its `std_msgs/msg/Header`.
+fn write_header(w: &mut CdrWriter, stamp: Time, frame_id: &str) {
+    w.reset();
+    w.i32(stamp.sec);
+    w.u32(stamp.nanosec);
+    w.string(frame_id);
 }
 
-fn read_header(r: &mut CdrReader<'_>) -> Result<Header, CdrError> {
-    Ok(Header {
-        stamp: Time {
-            sec: r.i32("header.stamp.sec")?,
-            nanosec: r.u32("header.stamp.nanosec")?,
-        },
-        frame_id: r.string("header.frame_id")?,
-    })
-}
-
-fn read_xyz(r: &mut CdrReader<'_>, what: &'static str) -> Result<[f64; 3], CdrError> {
-    Ok([r.f64(what)?, r.f64(what)?, r.f64(what)?])
+/// The stamp and the (borrowed) frame id of a `std_msgs/msg/Header`.
+fn read_header<'a>(r: &mut CdrReader<'a>) -> Result<(Time, &'a str), CdrError> {
+    let stamp = Time {
+        sec: r.i32("header.stamp.sec")?,
+        nanosec: r.u32("header.stamp.nanosec")?,
+    };
+    Ok((stamp, r.str("header.frame_id")?))
 }
 
 impl JointState {
     pub fn encode_into(&self, w: &mut CdrWriter) {
-        w.reset();
-        write_header(w, &self.header);
+        write_header(w, self.header.stamp, &self.header.frame_id);
         w.strings(&self.name);
         w.f64_seq(&self.position);
         w.f64_seq(&self.velocity);
@@ -163,8 +159,12 @@ impl JointState {
 
     pub fn decode(data: &[u8]) -> Result<JointState, CdrError> {
         let mut r = CdrReader::new(data)?;
+        let (stamp, frame) = read_header(&mut r)?;
         let m = JointState {
-            header: read_header(&mut r)?,
+            header: Header {
+                stamp,
+                frame_id: frame.to_owned(),
+            },
             name: r.strings("name")?,
             position: r.f64_seq("position")?,
             velocity: r.f64_seq("velocity")?,
@@ -175,13 +175,46 @@ impl JointState {
     }
 }
 
+/// Writes a header and `N` float64 (PoseStamped: position and orientation, 3 + 4; TwistStamped: 3 + 3).
+fn encode_stamped<const N: usize>(w: &mut CdrWriter, stamp: Time, frame_id: &str, v: &[f64; N]) {
+    write_header(w, stamp, frame_id);
+    for x in v {
+        w.f64(*x);
+    }
+}
+
+/// Reads a header and `N` float64; the frame id is borrowed from the message (no allocation).
+fn decode_stamped<'a, const N: usize>(
+    data: &'a [u8],
+    what: &'static str,
+) -> Result<(Time, &'a str, [f64; N]), CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let (stamp, frame) = read_header(&mut r)?;
+    let mut v = [0.0; N];
+    for x in &mut v {
+        *x = r.f64(what)?;
+    }
+    r.finish()?;
+    Ok((stamp, frame, v))
+}
+
+fn split<const A: usize, const B: usize, const N: usize>(v: &[f64; N]) -> ([f64; A], [f64; B]) {
+    (
+        std::array::from_fn(|i| v[i]),
+        std::array::from_fn(|i| v[A + i]),
+    )
+}
+
 impl PoseStamped {
     pub fn encode_into(&self, w: &mut CdrWriter) {
-        w.reset();
-        write_header(w, &self.header);
-        for v in self.position.iter().chain(self.orientation.iter()) {
-            w.f64(*v);
-        }
+        let [x, y, z] = self.position;
+        let [qx, qy, qz, qw] = self.orientation;
+        encode_stamped(
+            w,
+            self.header.stamp,
+            &self.header.frame_id,
+            &[x, y, z, qx, qy, qz, qw],
+        );
     }
 
     pub fn encode(&self) -> Vec<u8> {
@@ -191,14 +224,13 @@ impl PoseStamped {
     }
 
     pub fn decode(data: &[u8]) -> Result<PoseStamped, CdrError> {
-        let mut r = CdrReader::new(data)?;
-        let header = read_header(&mut r)?;
-        let position = read_xyz(&mut r, "pose.position")?;
-        let o = "pose.orientation";
-        let orientation = [r.f64(o)?, r.f64(o)?, r.f64(o)?, r.f64(o)?];
-        r.finish()?;
+        let (stamp, frame, v) = decode_stamped::<7>(data, "pose")?;
+        let (position, orientation) = split::<3, 4, 7>(&v);
         Ok(PoseStamped {
-            header,
+            header: Header {
+                stamp,
+                frame_id: frame.to_owned(),
+            },
             position,
             orientation,
         })
@@ -231,11 +263,14 @@ impl PoseStamped {
 
 impl TwistStamped {
     pub fn encode_into(&self, w: &mut CdrWriter) {
-        w.reset();
-        write_header(w, &self.header);
-        for v in self.linear.iter().chain(self.angular.iter()) {
-            w.f64(*v);
-        }
+        let [vx, vy, vz] = self.linear;
+        let [wx, wy, wz] = self.angular;
+        encode_stamped(
+            w,
+            self.header.stamp,
+            &self.header.frame_id,
+            &[vx, vy, vz, wx, wy, wz],
+        );
     }
 
     pub fn encode(&self) -> Vec<u8> {
@@ -245,13 +280,13 @@ impl TwistStamped {
     }
 
     pub fn decode(data: &[u8]) -> Result<TwistStamped, CdrError> {
-        let mut r = CdrReader::new(data)?;
-        let header = read_header(&mut r)?;
-        let linear = read_xyz(&mut r, "twist.linear")?;
-        let angular = read_xyz(&mut r, "twist.angular")?;
-        r.finish()?;
+        let (stamp, frame, v) = decode_stamped::<6>(data, "twist")?;
+        let (linear, angular) = split::<3, 3, 6>(&v);
         Ok(TwistStamped {
-            header,
+            header: Header {
+                stamp,
+                frame_id: frame.to_owned(),
+            },
             linear,
             angular,
         })
@@ -339,11 +374,7 @@ impl Joints7 {
     /// repeated names are errors), one with no names is taken in joint order.
     pub fn decode(data: &[u8], names: &[String]) -> Result<Joints7, JointsError> {
         let mut r = CdrReader::new(data)?;
-        let stamp = Time {
-            sec: r.i32("header.stamp.sec")?,
-            nanosec: r.u32("header.stamp.nanosec")?,
-        };
-        r.str("header.frame_id")?;
+        let (stamp, _) = read_header(&mut r)?;
         let mut order = [0, 1, 2, 3, 4, 5, 6];
         match r.seq_len("name", 5)? {
             0 => {}
@@ -376,10 +407,7 @@ impl Joints7 {
 
     /// Encodes into `w` (reset first); `names` empty for joint order.
     pub fn encode_into(&self, w: &mut CdrWriter, frame_id: &str, names: &[String]) {
-        w.reset();
-        w.i32(self.stamp.sec);
-        w.u32(self.stamp.nanosec);
-        w.string(frame_id);
+        write_header(w, self.stamp, frame_id);
         w.strings(names);
         for v in [&self.position, &self.velocity, &self.effort] {
             w.f64_seq(v.as_ref().map_or(&[][..], |a| &a[..]));
@@ -387,67 +415,42 @@ impl Joints7 {
     }
 }
 
-/// The fields of a `geometry_msgs/msg/PoseStamped` a receiver uses, decoded without allocating.
+/// The stamp, position and orientation (x, y, z, w) of a `geometry_msgs/msg/PoseStamped`, decoded without
+/// allocating.
 pub fn decode_pose(data: &[u8]) -> Result<(Time, [f64; 3], [f64; 4]), CdrError> {
-    let mut r = CdrReader::new(data)?;
-    let stamp = Time {
-        sec: r.i32("header.stamp.sec")?,
-        nanosec: r.u32("header.stamp.nanosec")?,
-    };
-    r.str("header.frame_id")?;
-    let position = read_xyz(&mut r, "pose.position")?;
-    let o = "pose.orientation";
-    let orientation = [r.f64(o)?, r.f64(o)?, r.f64(o)?, r.f64(o)?];
-    r.finish()?;
-    Ok((stamp, position, orientation))
+    let (stamp, _, v) = decode_stamped::<7>(data, "pose")?;
+    let (p, q) = split::<3, 4, 7>(&v);
+    Ok((stamp, p, q))
 }
 
-/// The fields of a `geometry_msgs/msg/TwistStamped`, decoded without allocating.
+/// The stamp, linear and angular velocity of a `geometry_msgs/msg/TwistStamped`, decoded without allocating.
 pub fn decode_twist(data: &[u8]) -> Result<(Time, [f64; 3], [f64; 3]), CdrError> {
-    let mut r = CdrReader::new(data)?;
-    let stamp = Time {
-        sec: r.i32("header.stamp.sec")?,
-        nanosec: r.u32("header.stamp.nanosec")?,
-    };
-    r.str("header.frame_id")?;
-    let linear = read_xyz(&mut r, "twist.linear")?;
-    let angular = read_xyz(&mut r, "twist.angular")?;
-    r.finish()?;
+    let (stamp, _, v) = decode_stamped::<6>(data, "twist")?;
+    let (linear, angular) = split::<3, 3, 6>(&v);
     Ok((stamp, linear, angular))
 }
 
-/// Encodes a PoseStamped (w ≥ 0) into `w` without allocating.
+/// Encodes a PoseStamped of a position and a rotation matrix (w ≥ 0) into `w` without allocating.
 pub fn encode_pose(
     w: &mut CdrWriter,
     stamp: Time,
-    frame_id: &str,
+    frame: &str,
     p: &Vector3<f64>,
     r: &Matrix3<f64>,
 ) {
-    w.reset();
-    w.i32(stamp.sec);
-    w.u32(stamp.nanosec);
-    w.string(frame_id);
-    for v in p.iter().chain(xyzw(r).iter()) {
-        w.f64(*v);
-    }
+    let [qx, qy, qz, qw] = xyzw(r);
+    encode_stamped(w, stamp, frame, &[p.x, p.y, p.z, qx, qy, qz, qw]);
 }
 
 /// Encodes a TwistStamped into `w` without allocating.
 pub fn encode_twist(
     w: &mut CdrWriter,
     stamp: Time,
-    frame_id: &str,
+    frame: &str,
     v: &Vector3<f64>,
     om: &Vector3<f64>,
 ) {
-    w.reset();
-    w.i32(stamp.sec);
-    w.u32(stamp.nanosec);
-    w.string(frame_id);
-    for x in v.iter().chain(om.iter()) {
-        w.f64(*x);
-    }
+    encode_stamped(w, stamp, frame, &[v.x, v.y, v.z, om.x, om.y, om.z]);
 }
 
 #[cfg(test)]

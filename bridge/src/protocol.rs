@@ -1,5 +1,5 @@
 //! The key expressions of one robot and the zenoh side of the protocol (encodings, QoS, the reset query).
-//! The README's "zenoh bridge" section is the reference a robot gateway implements.
+//! docs/bridge.md is the reference a robot gateway implements.
 
 use zenoh::bytes::Encoding;
 

@@ -176,6 +176,23 @@ fn controller(dir: &Path, port: u16, extra: &[&str]) -> Node {
     Node::spawn(dir, "controller", &a)
 }
 
+/// A plant and a controller on `port`, the controller on the path: `(plant, controller)`.
+fn on_the_path(
+    dir: &Path,
+    port: u16,
+    plant_args: &[&str],
+    controller_args: &[&str],
+) -> (Node, Node) {
+    let p = plant(dir, port, plant_args);
+    let mut c = controller(dir, port, controller_args);
+    assert!(
+        c.wait_for("path controller started", LONG),
+        "controller:\n{}",
+        c.stderr()
+    );
+    (p, c)
+}
+
 fn counter(v: &Value, name: &str) -> u64 {
     v["counters"][name]
         .as_u64()
@@ -431,16 +448,11 @@ fn plant_that_refuses_reset_gets_the_approach_move_then_the_path() {
 fn killing_the_controller_mid_run_triggers_the_plant_safe_command() {
     let dir = scratch("kill_controller");
     let port = 17104;
-    let mut p = plant(&dir, port, &["--command-timeout-ms", "100"]);
-    let mut c = controller(
+    let (mut p, mut c) = on_the_path(
         &dir,
         port,
+        &["--command-timeout-ms", "100"],
         &["--duration", "600", "--state-timeout-ms", "20000"],
-    );
-    assert!(
-        c.wait_for("path controller started", LONG),
-        "controller:\n{}",
-        c.stderr()
     );
     std::thread::sleep(Duration::from_millis(300));
     assert!(
@@ -466,16 +478,11 @@ fn killing_the_controller_mid_run_triggers_the_plant_safe_command() {
 fn killing_the_plant_makes_the_controller_report_stale_state() {
     let dir = scratch("kill_plant");
     let port = 17105;
-    let mut p = plant(&dir, port, &["--command-timeout-ms", "20000"]);
-    let mut c = controller(
+    let (mut p, mut c) = on_the_path(
         &dir,
         port,
+        &["--command-timeout-ms", "20000"],
         &["--duration", "600", "--state-timeout-ms", "300"],
-    );
-    assert!(
-        c.wait_for("path controller started", LONG),
-        "controller:\n{}",
-        c.stderr()
     );
     std::thread::sleep(Duration::from_millis(300));
     p.kill();
@@ -495,11 +502,11 @@ fn killing_the_plant_makes_the_controller_report_stale_state() {
 fn garbage_on_the_command_and_state_keys_is_dropped_and_counted() {
     let dir = scratch("garbage");
     let (port, cport) = (17106, 17116);
-    let mut p = plant(&dir, port, &["--command-timeout-ms", "20000"]);
     let cep = endpoint(cport);
-    let mut c = controller(
+    let (mut p, mut c) = on_the_path(
         &dir,
         port,
+        &["--command-timeout-ms", "20000"],
         &[
             "--listen",
             cep.as_str(),
@@ -508,11 +515,6 @@ fn garbage_on_the_command_and_state_keys_is_dropped_and_counted() {
             "--state-timeout-ms",
             "20000",
         ],
-    );
-    assert!(
-        c.wait_for("path controller started", LONG),
-        "{}",
-        c.stderr()
     );
     // A zenoh session of our own, linked to both nodes.
     let mut cfg = zenoh::Config::default();

@@ -89,7 +89,7 @@ pub enum Feedforward {
     Secant,
     /// s̈_r(s) at the tick's s, as (22) is printed. The zero-order hold then lags the profile: T drifts below
     /// T_nom without PVC, and with PVC on an exact model the lag carries ṡ above ṡ_r into the zero-inertia
-    /// point near s = 0.47 of the paper's circle, where the bounds force acceleration (see the README).
+    /// point near s = 0.47 of the paper's circle, where the bounds force acceleration (see docs/study.md).
     Pointwise,
 }
 

@@ -110,16 +110,12 @@ fn closed_loop(
         out.push((c, m));
         let tau = Vector7::from_fn(|i, _| c.tau[i].clamp(lim.tau_min[i], lim.tau_max[i]));
         let h = 1e-3;
-        let mut f = |q: &Vector7, v: &Vector7| forward_dynamics(truth, &mut d, q, v, &tau).unwrap();
-        let k1v = f(&q, &dq);
-        let k2q = dq + k1v * (h / 2.0);
-        let k2v = f(&(q + dq * (h / 2.0)), &k2q);
-        let k3q = dq + k2v * (h / 2.0);
-        let k3v = f(&(q + k2q * (h / 2.0)), &k3q);
-        let k4q = dq + k3v * h;
-        let k4v = f(&(q + k3q * h), &k4q);
-        q += (dq + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
-        dq += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
+        let (dq_inc, ddq_inc) = rk4_increment(&q, &dq, h, |q, v| {
+            forward_dynamics(truth, &mut d, q, v, &tau)
+        })
+        .unwrap();
+        q += dq_inc;
+        dq += ddq_inc;
         if c.diag.phase == Phase::Done {
             break;
         }
@@ -284,43 +280,32 @@ fn the_tick_is_deterministic_and_holds_the_torque_on_bad_input() {
 
 #[test]
 fn bad_configurations_are_clear_errors() {
-    let e = ControllerConfig::from_toml_str("controller = 4")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("unknown controller 4: use 1, 2 or 3"), "{e}");
-    let e = ControllerConfig::from_toml_str("k_p = -1.0")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("k_p") && e.contains("non-negative"), "{e}");
-    let e = ControllerConfig::from_toml_str("alpha = nan")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("alpha") && e.contains("NaN"), "{e}");
-    let e = ControllerConfig::from_toml_str("k_gamma = -5.0")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("k_gamma"), "{e}");
-    let e = ControllerConfig::from_toml_str("dt = 0.0")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("dt") && e.contains("positive"), "{e}");
-    let e = ControllerConfig::from_toml_str("end_speed_fraction = 1.5")
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("end_speed_fraction") && e.contains("[0, 1]"),
-        "{e}"
-    );
-    for bad in ["lookahead_ticks = -3", "lookahead_ticks = 5000"] {
-        let e = ControllerConfig::from_toml_str(bad)
+    // Each bad text, and what its error must name.
+    let cases: &[(&str, &[&str])] = &[
+        ("controller = 4", &["unknown controller 4: use 1, 2 or 3"]),
+        ("k_p = -1.0", &["k_p", "non-negative"]),
+        ("alpha = nan", &["alpha", "NaN"]),
+        ("k_gamma = -5.0", &["k_gamma"]),
+        ("dt = 0.0", &["dt", "positive"]),
+        (
+            "end_speed_fraction = 1.5",
+            &["end_speed_fraction", "[0, 1]"],
+        ),
+        ("lookahead_ticks = -3", &["lookahead_ticks"]),
+        (
+            "lookahead_ticks = 5000",
+            &["lookahead_ticks", "at most 1000"],
+        ),
+        ("kp = 1.0", &["kp"]),
+    ];
+    for (text, names) in cases {
+        let e = ControllerConfig::from_toml_str(text)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("lookahead_ticks"), "{bad}: {e}");
+        for n in *names {
+            assert!(e.contains(n), "{text}: {e} does not name {n}");
+        }
     }
-    let e = ControllerConfig::from_toml_str("kp = 1.0")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("kp"), "{e}");
     let good =
         ControllerConfig::from_toml_str("controller = 2\npvc = false\nk_gamma = 750.0").unwrap();
     assert_eq!(good.controller, Nullspace::Damping);

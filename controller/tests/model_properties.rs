@@ -99,18 +99,11 @@ fn energy_of_a_free_swing_without_gravity_is_conserved_by_rk4() {
     let e0 = kinetic_energy(&m, &mut d, &q, &qd);
     let dt = 1e-3;
     let zero = Vector7::zeros();
-    let mut f = |q: &Vector7, v: &Vector7| forward_dynamics(&m, &mut d, q, v, &zero).unwrap();
     for _ in 0..1000 {
-        let k1q = qd;
-        let k1v = f(&q, &qd);
-        let k2q = qd + k1v * (dt / 2.0);
-        let k2v = f(&(q + k1q * (dt / 2.0)), &k2q);
-        let k3q = qd + k2v * (dt / 2.0);
-        let k3v = f(&(q + k2q * (dt / 2.0)), &k3q);
-        let k4q = qd + k3v * dt;
-        let k4v = f(&(q + k3q * dt), &k4q);
-        q += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (dt / 6.0);
-        qd += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (dt / 6.0);
+        let f = |q: &Vector7, v: &Vector7| forward_dynamics(&m, &mut d, q, v, &zero);
+        let (dq, dqd) = rk4_increment(&q, &qd, dt, f).unwrap();
+        q += dq;
+        qd += dqd;
     }
     let mut d2 = Data::new();
     let e1 = kinetic_energy(&m, &mut d2, &q, &qd);

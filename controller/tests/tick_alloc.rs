@@ -1,4 +1,4 @@
-//! The controller tick allocates nothing (its own test binary: the counting allocator sees every thread).
+//! The controller tick allocates nothing (the counting allocator counts this thread's allocations).
 
 use std::sync::Arc;
 use tspvc_controller::config::*;

@@ -17,6 +17,19 @@ fn setup(n: usize, scheme: Scheme) -> (TwoLinkArm, CubicPath2, ToppProblem) {
     (arm, path, p)
 }
 
+/// Every (scheme, N) of `ns` with its problem and the solved profile.
+fn solved(ns: &[usize]) -> Vec<(Scheme, usize, TwoLinkArm, CubicPath2, ToppProblem, Profile)> {
+    let mut out = Vec::new();
+    for scheme in SCHEMES {
+        for &n in ns {
+            let (arm, path, p) = setup(n, scheme);
+            let pr = solve(&p).unwrap();
+            out.push((scheme, n, arm, path, p, pr));
+        }
+    }
+    out
+}
+
 /// (q, q̇, q̈) of the path at s with ṡ² = x and s̈ = u.
 fn joint_state(path: &CubicPath2, s: f64, u: f64, x: f64) -> ([f64; 2], [f64; 2], [f64; 2]) {
     let (q, dq, ddq) = path.eval(s);
@@ -100,78 +113,70 @@ fn closed_form_dynamics_is_consistent_and_gives_the_coefficients() {
 
 #[test]
 fn recomputed_torques_stay_within_the_limits_at_the_constraint_points() {
-    for scheme in SCHEMES {
-        for n in [100, 1000] {
-            let (arm, path, p) = setup(n, scheme);
-            let pr = solve(&p).unwrap();
-            let mut worst: f64 = 0.0;
-            for i in 0..n {
-                for (j, u, x) in constraint_points(&pr, scheme, i) {
-                    let tau = torque(&arm, &path, pr.s[j], u, x);
-                    for (t, l) in tau.iter().zip(arm.tau_max) {
-                        worst = worst.max((t.abs() - l) / l);
-                    }
-                    // The stored rows agree with the closed form.
-                    assert!(p.stages[j].max_relative_violation(u, x) <= 1e-9);
+    for (scheme, n, arm, path, p, pr) in solved(&[100, 1000]) {
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            for (j, u, x) in constraint_points(&pr, scheme, i) {
+                let tau = torque(&arm, &path, pr.s[j], u, x);
+                for (t, l) in tau.iter().zip(arm.tau_max) {
+                    worst = worst.max((t.abs() - l) / l);
                 }
+                // The stored rows agree with the closed form.
+                assert!(p.stages[j].max_relative_violation(u, x) <= 1e-9);
             }
-            assert!(
-                worst <= 1e-9,
-                "{scheme:?} N={n}: relative violation {worst:e}"
-            );
-            // And the profile is not trivially slow: the limit is reached.
-            assert!(
-                worst > -1e-9,
-                "{scheme:?} N={n}: no joint reaches its limit ({worst:e})"
-            );
         }
+        assert!(
+            worst <= 1e-9,
+            "{scheme:?} N={n}: relative violation {worst:e}"
+        );
+        // And the profile is not trivially slow: the limit is reached.
+        assert!(
+            worst > -1e-9,
+            "{scheme:?} N={n}: no joint reaches its limit ({worst:e})"
+        );
     }
 }
 
 #[test]
 fn the_profile_is_bang_bang() {
-    for scheme in SCHEMES {
-        for n in [100, 400] {
-            let (arm, path, p) = setup(n, scheme);
-            let pr = solve(&p).unwrap();
-            let mut k_only = 0;
-            let (mut at_upper, mut at_lower) = (0, 0);
-            for i in 0..n {
-                let mut active = false;
-                for (j, u, x) in constraint_points(&pr, scheme, i) {
-                    let tau = torque(&arm, &path, pr.s[j], u, x);
-                    for (t, l) in tau.iter().zip(arm.tau_max) {
-                        if (t.abs() - l).abs() <= 1e-9 * l {
-                            active = true;
-                            if pr.u[i] >= 0.0 {
-                                at_upper += 1;
-                            } else {
-                                at_lower += 1;
-                            }
+    for (scheme, n, arm, path, _, pr) in solved(&[100, 400]) {
+        let mut k_only = 0;
+        let (mut at_upper, mut at_lower) = (0, 0);
+        for i in 0..n {
+            let mut active = false;
+            for (j, u, x) in constraint_points(&pr, scheme, i) {
+                let tau = torque(&arm, &path, pr.s[j], u, x);
+                for (t, l) in tau.iter().zip(arm.tau_max) {
+                    if (t.abs() - l).abs() <= 1e-9 * l {
+                        active = true;
+                        if pr.u[i] >= 0.0 {
+                            at_upper += 1;
+                        } else {
+                            at_lower += 1;
                         }
                     }
                 }
-                if !active {
-                    // Then the next controllable set must be what limits u_i.
-                    let khi = pr.controllable[i + 1].1;
-                    assert!(
-                        (pr.x[i + 1] - khi).abs() <= 1e-12 * khi.max(1.0),
-                        "{scheme:?} N={n}: interval {i} has no active joint and x_(i+1) = {} < K.hi = {khi}",
-                        pr.x[i + 1]
-                    );
-                    k_only += 1;
-                }
             }
-            // Only the switch from acceleration to deceleration is limited by K alone.
-            assert!(
-                k_only <= 2,
-                "{scheme:?} N={n}: {k_only} intervals limited only by K"
-            );
-            assert!(
-                at_upper > n / 4 && at_lower > n / 4,
-                "{at_upper} {at_lower}"
-            );
+            if !active {
+                // Then the next controllable set must be what limits u_i.
+                let khi = pr.controllable[i + 1].1;
+                assert!(
+                    (pr.x[i + 1] - khi).abs() <= 1e-12 * khi.max(1.0),
+                    "{scheme:?} N={n}: interval {i} has no active joint and x_(i+1) = {} < K.hi = {khi}",
+                    pr.x[i + 1]
+                );
+                k_only += 1;
+            }
         }
+        // Only the switch from acceleration to deceleration is limited by K alone.
+        assert!(
+            k_only <= 2,
+            "{scheme:?} N={n}: {k_only} intervals limited only by K"
+        );
+        assert!(
+            at_upper > n / 4 && at_lower > n / 4,
+            "{at_upper} {at_lower}"
+        );
     }
 }
 
@@ -394,40 +399,38 @@ fn problems_and_profiles_are_dumped_for_the_toppra_cross_check() {
     // integrator.
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("topp_toppra");
     std::fs::create_dir_all(&dir).unwrap();
+    for (scheme, n, arm, path, p, pr) in solved(&[100, 500, 1000]) {
+        let mut v = dump(&p, &pr).unwrap();
+        v["arm"] = serde_json::to_value(arm).unwrap();
+        v["path"] = serde_json::to_value(path).unwrap();
+        v["waypoints"] = serde_json::to_value(path.waypoints()).unwrap();
+        let file = dir.join(format!("two_link_{scheme:?}_{n}.json").to_lowercase());
+        std::fs::write(&file, serde_json::to_string(&v).unwrap()).unwrap();
+        // Read back.
+        let back: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        assert_eq!(back["problem"]["scheme"], format!("{scheme:?}"));
+        assert_eq!(back["problem"]["grid"].as_array().unwrap().len(), n + 1);
+        let st = &back["problem"]["stages"][7];
+        assert_eq!(st["a"].as_array().unwrap().len(), 2);
+        assert_eq!(st["hi"][0].as_f64(), Some(40.0));
+        assert!(st["x_max"].is_null(), "no speed bound is written as null");
+        let sd = back["sdot"].as_array().unwrap();
+        assert_eq!(sd.len(), n + 1);
+        assert!((sd[n / 2].as_f64().unwrap() - pr.x[n / 2].sqrt()).abs() < 1e-15);
+        assert!((back["t_nom"].as_f64().unwrap() - pr.t_nom()).abs() < 1e-15);
+        // serde_json's default float parsing may be off by one ulp (no `float_roundtrip` feature).
+        let prof: Profile = serde_json::from_value(back["profile"].clone()).unwrap();
+        let close = |a: &[f64], b: &[f64]| {
+            a.len() == b.len()
+                && a.iter()
+                    .zip(b)
+                    .all(|(x, y)| (x - y).abs() <= 1e-15 * x.abs().max(1.0))
+        };
+        assert!(close(&prof.s, &pr.s) && close(&prof.x, &pr.x) && close(&prof.u, &pr.u));
+        assert_eq!(prof.controllable.len(), n + 1);
+    }
     for scheme in SCHEMES {
-        for n in [100, 500, 1000] {
-            let (arm, path, p) = setup(n, scheme);
-            let pr = solve(&p).unwrap();
-            let mut v = dump(&p, &pr).unwrap();
-            v["arm"] = serde_json::to_value(arm).unwrap();
-            v["path"] = serde_json::to_value(path).unwrap();
-            v["waypoints"] = serde_json::to_value(path.waypoints()).unwrap();
-            let file = dir.join(format!("two_link_{scheme:?}_{n}.json").to_lowercase());
-            std::fs::write(&file, serde_json::to_string(&v).unwrap()).unwrap();
-            // Read back.
-            let back: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-            assert_eq!(back["problem"]["scheme"], format!("{scheme:?}"));
-            assert_eq!(back["problem"]["grid"].as_array().unwrap().len(), n + 1);
-            let st = &back["problem"]["stages"][7];
-            assert_eq!(st["a"].as_array().unwrap().len(), 2);
-            assert_eq!(st["hi"][0].as_f64(), Some(40.0));
-            assert!(st["x_max"].is_null(), "no speed bound is written as null");
-            let sd = back["sdot"].as_array().unwrap();
-            assert_eq!(sd.len(), n + 1);
-            assert!((sd[n / 2].as_f64().unwrap() - pr.x[n / 2].sqrt()).abs() < 1e-15);
-            assert!((back["t_nom"].as_f64().unwrap() - pr.t_nom()).abs() < 1e-15);
-            // serde_json's default float parsing may be off by one ulp (no `float_roundtrip` feature).
-            let prof: Profile = serde_json::from_value(back["profile"].clone()).unwrap();
-            let close = |a: &[f64], b: &[f64]| {
-                a.len() == b.len()
-                    && a.iter()
-                        .zip(b)
-                        .all(|(x, y)| (x - y).abs() <= 1e-15 * x.abs().max(1.0))
-            };
-            assert!(close(&prof.s, &pr.s) && close(&prof.x, &pr.x) && close(&prof.u, &pr.u));
-            assert_eq!(prof.controllable.len(), n + 1);
-        }
         let p = double_integrator(ToppProblem::uniform_grid(100), 2.0, scheme);
         let pr = solve(&p).unwrap();
         let file = dir.join(format!("double_integrator_{scheme:?}_100.json").to_lowercase());

@@ -5,7 +5,7 @@ use crate::api::{Api, Vr};
 use crate::archive::{file_uri, unzip};
 use crate::description::{attr_of, parse_variables, Var};
 use crate::error::HostError;
-use crate::instance::{Instance, LogRecord};
+use crate::instance::{Instance, Instantiate, LogRecord};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -245,6 +245,13 @@ impl Fmu {
         resource_uri: Option<&str>,
         logging_on: bool,
     ) -> Result<Instance, Vec<LogRecord>> {
-        Instance::new(self.clone(), name, fmu_type, guid, resource_uri, logging_on)
+        let args = Instantiate {
+            name,
+            fmu_type,
+            guid,
+            resource_uri,
+            logging_on,
+        };
+        Instance::new(self.clone(), args)
     }
 }

@@ -20,6 +20,9 @@ pub struct LogRecord {
     pub text: String,
 }
 
+type SetFn<T> = unsafe extern "C" fn(Component, *const Vr, usize, *const T) -> Status;
+type GetFn<T> = unsafe extern "C" fn(Component, *const Vr, usize, *mut T) -> Status;
+
 type SinkFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char);
 
 /// The component environment of an instance: the C logger calls `f` with the formatted text. `#[repr(C)]`
@@ -83,6 +86,15 @@ impl LogSink {
     }
 }
 
+/// The arguments of `fmi2Instantiate` (the tests pass wrong ones on purpose).
+pub(crate) struct Instantiate<'a> {
+    pub name: &'a str,
+    pub fmu_type: i32,
+    pub guid: &'a str,
+    pub resource_uri: Option<&'a str>,
+    pub logging_on: bool,
+}
+
 /// One instance; `fmi2FreeInstance` on drop. It keeps its FMU loaded.
 pub struct Instance {
     fmu: Fmu,
@@ -95,14 +107,14 @@ fn cstrings(v: &[&str]) -> Option<Vec<CString>> {
 }
 
 impl Instance {
-    pub(crate) fn new(
-        fmu: Fmu,
-        name: &str,
-        fmu_type: i32,
-        guid: &str,
-        resource_uri: Option<&str>,
-        logging_on: bool,
-    ) -> Result<Instance, Vec<LogRecord>> {
+    pub(crate) fn new(fmu: Fmu, args: Instantiate<'_>) -> Result<Instance, Vec<LogRecord>> {
+        let Instantiate {
+            name,
+            fmu_type,
+            guid,
+            resource_uri,
+            logging_on,
+        } = args;
         let sink = Box::new(LogSink::new());
         let callbacks = CallbackFunctions {
             logger: Some(tspvc_fmi2_logger),
@@ -229,13 +241,28 @@ impl Instance {
         unsafe { (self.api().fmi2DoStep)(self.c, t, h, 1) }
     }
 
-    /// `fmi2SetReal`; fmi2Error without calling the FMU when the lengths differ.
-    pub fn set_real(&self, vr: &[Vr], v: &[f64]) -> Status {
+    /// One of the `fmi2Set<Type>` functions on `vr` and `v`; fmi2Error without calling the FMU when the
+    /// lengths differ.
+    fn set_values<T>(&self, f: SetFn<T>, vr: &[Vr], v: &[T]) -> Status {
         if vr.len() != v.len() {
             return ERROR;
         }
-        // SAFETY: both arrays hold vr.len() entries.
-        unsafe { (self.api().fmi2SetReal)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+        // SAFETY: our live component; both arrays hold vr.len() entries.
+        unsafe { f(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+    }
+
+    /// One of the `fmi2Get<Type>` functions into `out` (no allocation); fmi2Error without calling the FMU
+    /// when the lengths differ.
+    fn get_values<T>(&self, f: GetFn<T>, vr: &[Vr], out: &mut [T]) -> Status {
+        if vr.len() != out.len() {
+            return ERROR;
+        }
+        // SAFETY: our live component; both arrays hold vr.len() entries; `out` is writable.
+        unsafe { f(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
+    }
+
+    pub fn set_real(&self, vr: &[Vr], v: &[f64]) -> Status {
+        self.set_values(self.api().fmi2SetReal, vr, v)
     }
 
     pub fn get_real(&self, vr: &[Vr]) -> (Status, Vec<f64>) {
@@ -244,13 +271,9 @@ impl Instance {
         (s, v)
     }
 
-    /// Into a caller's buffer (no allocation); fmi2Error without calling the FMU when the lengths differ.
+    /// Into a caller's buffer (no allocation).
     pub fn get_real_into(&self, vr: &[Vr], out: &mut [f64]) -> Status {
-        if vr.len() != out.len() {
-            return ERROR;
-        }
-        // SAFETY: both arrays hold vr.len() entries; `out` is writable.
-        unsafe { (self.api().fmi2GetReal)(self.c, vr.as_ptr(), vr.len(), out.as_mut_ptr()) }
+        self.get_values(self.api().fmi2GetReal, vr, out)
     }
 
     /// One Real, without allocating.
@@ -262,64 +285,47 @@ impl Instance {
 
     /// One Integer, without allocating.
     pub fn get_integer1(&self, vr: Vr) -> (Status, i32) {
-        let mut v: c_int = i32::MIN;
-        // SAFETY: one value reference and one writable value.
-        let s = unsafe { (self.api().fmi2GetInteger)(self.c, &vr, 1, &mut v) };
-        (s, v)
+        let mut v = [i32::MIN];
+        let s = self.get_values(self.api().fmi2GetInteger, &[vr], &mut v);
+        (s, v[0])
     }
 
     /// One Boolean, without allocating.
     pub fn get_boolean1(&self, vr: Vr) -> (Status, bool) {
-        let mut v: c_int = -1;
-        // SAFETY: one value reference and one writable value.
-        let s = unsafe { (self.api().fmi2GetBoolean)(self.c, &vr, 1, &mut v) };
-        (s, v != 0)
+        let mut v: [c_int; 1] = [-1];
+        let s = self.get_values(self.api().fmi2GetBoolean, &[vr], &mut v);
+        (s, v[0] != 0)
     }
 
     pub fn set_integer(&self, vr: &[Vr], v: &[i32]) -> Status {
-        if vr.len() != v.len() {
-            return ERROR;
-        }
-        // SAFETY: both arrays hold vr.len() entries.
-        unsafe { (self.api().fmi2SetInteger)(self.c, vr.as_ptr(), vr.len(), v.as_ptr()) }
+        self.set_values(self.api().fmi2SetInteger, vr, v)
     }
 
     pub fn get_integer(&self, vr: &[Vr]) -> (Status, Vec<i32>) {
         let mut v = vec![i32::MIN; vr.len()];
-        // SAFETY: both arrays hold vr.len() entries; `v` is writable.
-        let s =
-            unsafe { (self.api().fmi2GetInteger)(self.c, vr.as_ptr(), vr.len(), v.as_mut_ptr()) };
+        let s = self.get_values(self.api().fmi2GetInteger, vr, &mut v);
         (s, v)
     }
 
     pub fn set_boolean(&self, vr: &[Vr], v: &[bool]) -> Status {
-        if vr.len() != v.len() {
-            return ERROR;
-        }
         let b: Vec<c_int> = v.iter().map(|&x| x as c_int).collect();
-        // SAFETY: both arrays hold vr.len() entries.
-        unsafe { (self.api().fmi2SetBoolean)(self.c, vr.as_ptr(), vr.len(), b.as_ptr()) }
+        self.set_values(self.api().fmi2SetBoolean, vr, &b)
     }
 
     pub fn get_boolean(&self, vr: &[Vr]) -> (Status, Vec<bool>) {
         let mut v = vec![-1 as c_int; vr.len()];
-        // SAFETY: both arrays hold vr.len() entries; `v` is writable.
-        let s =
-            unsafe { (self.api().fmi2GetBoolean)(self.c, vr.as_ptr(), vr.len(), v.as_mut_ptr()) };
+        let s = self.get_values(self.api().fmi2GetBoolean, vr, &mut v);
         (s, v.into_iter().map(|x| x != 0).collect())
     }
 
     /// `fmi2SetString`; fmi2Error without calling the FMU when the lengths differ or a string has a NUL.
     pub fn set_string(&self, vr: &[Vr], v: &[&str]) -> Status {
-        if vr.len() != v.len() {
-            return ERROR;
-        }
+        // The pointers point into `c`, alive until the call returns.
         let Some(c) = cstrings(v) else {
             return ERROR;
         };
         let p: Vec<*const c_char> = c.iter().map(|s| s.as_ptr()).collect();
-        // SAFETY: vr.len() value references and as many NUL-terminated strings, alive during the call.
-        unsafe { (self.api().fmi2SetString)(self.c, vr.as_ptr(), vr.len(), p.as_ptr()) }
+        self.set_values(self.api().fmi2SetString, vr, &p)
     }
 
     pub fn get_string(&self, vr: &[Vr]) -> (Status, Vec<String>) {

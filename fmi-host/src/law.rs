@@ -257,17 +257,10 @@ impl FmuLaw {
     fn init(&mut self, params: &[(&str, ParamValue)]) -> Result<(), HostError> {
         let fmu = self.fmu.clone();
         // The outputs and inputs first: a missing tau is reported before any work.
-        let tau = fmu.vrs("tau", NJ)?;
-        for i in 1..=NJ {
-            let v = fmu.var(&format!("tau[{i}]"))?;
-            if v.ty != "Real" {
-                return Err(HostError::WrongType {
-                    name: v.name.clone(),
-                    ty: v.ty.clone(),
-                    expected: "Real",
-                });
-            }
-        }
+        let tau = match self.real_vrs("tau", NJ)? {
+            Some(vrs) => vrs,
+            None => fmu.vrs("tau", NJ)?,
+        };
         self.out_vrs = tau;
         for (k, name) in DIAG_REALS.iter().enumerate() {
             if let Some(v) = fmu.find(name).filter(|v| v.ty == "Real") {

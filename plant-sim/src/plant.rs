@@ -4,7 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 use tspvc_controller::controller::Measurement;
-use tspvc_controller::model::{forward_dynamics, friction_torque, Data, Model, Vector7, NJ};
+use tspvc_controller::model::{
+    forward_dynamics, friction_torque, rk4_increment, Data, Model, Vector7, NJ,
+};
 
 /// Settings of the plant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -155,21 +157,10 @@ impl Plant {
         let fail = PlantError::Diverged { t: self.t };
         for _ in 0..self.cfg.substeps {
             let (q, v) = (self.q, self.dq);
-            let k1v = self.accel(&q, &v, &applied).ok_or(fail.clone())?;
-            let k2q = v + k1v * (h / 2.0);
-            let k2v = self
-                .accel(&(q + v * (h / 2.0)), &k2q, &applied)
-                .ok_or(fail.clone())?;
-            let k3q = v + k2v * (h / 2.0);
-            let k3v = self
-                .accel(&(q + k2q * (h / 2.0)), &k3q, &applied)
-                .ok_or(fail.clone())?;
-            let k4q = v + k3v * h;
-            let k4v = self
-                .accel(&(q + k3q * h), &k4q, &applied)
-                .ok_or(fail.clone())?;
-            self.q += (v + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
-            self.dq += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
+            let (dq, ddq) =
+                rk4_increment(&q, &v, h, |q, v| self.accel(q, v, &applied)).ok_or(fail.clone())?;
+            self.q += dq;
+            self.dq += ddq;
         }
         if self.q.iter().chain(self.dq.iter()).any(|v| !v.is_finite()) {
             return Err(fail);

@@ -66,44 +66,53 @@ pub(crate) fn quat(r: &Matrix3<f64>) -> Xyzw {
     Xyzw::from(xyzw(r))
 }
 
+/// A serialised JSON message.
+pub type Json = Result<Vec<u8>, serde_json::Error>;
+
+impl<'a> PoseInFrameMsg<'a> {
+    /// The pose (p, q) in `frame_id` at `ns`.
+    pub(crate) fn new(ns: u64, frame_id: &'a str, p: &Vector3<f64>, q: Xyzw) -> Self {
+        let pose = Pose {
+            position: xyz(p),
+            orientation: q,
+        };
+        PoseInFrameMsg {
+            timestamp: stamp(ns),
+            frame_id,
+            pose,
+        }
+    }
+}
+
+impl<'a> FrameTransformMsg<'a> {
+    /// The transform parent → child (translation p, rotation q) at `ns`.
+    pub(crate) fn new(ns: u64, parent: &'a str, child: &'a str, p: &Vector3<f64>, q: Xyzw) -> Self {
+        FrameTransformMsg {
+            timestamp: stamp(ns),
+            parent_frame_id: parent,
+            child_frame_id: child,
+            translation: xyz(p),
+            rotation: q,
+        }
+    }
+}
+
 /// A `foxglove.PoseInFrame` JSON message (schema [`tick_schema`]`(SCHEMA_POSE_IN_FRAME)`) at `ns`, for
 /// recorders of other sources (the zenoh bridge) that hold a position and a unit quaternion `[x, y, z, w]`.
-pub fn pose_in_frame_json(
-    ns: u64,
-    frame_id: &str,
-    position: &Vector3<f64>,
-    orientation: [f64; 4],
-) -> Result<Vec<u8>, serde_json::Error> {
-    serde_json::to_vec(&PoseInFrameMsg {
-        timestamp: stamp(ns),
-        frame_id,
-        pose: Pose {
-            position: xyz(position),
-            orientation: quat_xyzw(orientation),
-        },
-    })
+pub fn pose_in_frame_json(ns: u64, frame: &str, p: &Vector3<f64>, q: [f64; 4]) -> Json {
+    serde_json::to_vec(&PoseInFrameMsg::new(ns, frame, p, Xyzw::from(q)))
 }
 
 /// A `foxglove.FrameTransform` JSON message (schema [`tick_schema`]`(SCHEMA_FRAME_TRANSFORM)`) at `ns`;
-/// `rotation` is a unit quaternion `[x, y, z, w]`.
+/// `q` is a unit quaternion `[x, y, z, w]`.
 pub fn frame_transform_json(
     ns: u64,
-    parent_frame_id: &str,
-    child_frame_id: &str,
-    translation: &Vector3<f64>,
-    rotation: [f64; 4],
-) -> Result<Vec<u8>, serde_json::Error> {
-    serde_json::to_vec(&FrameTransformMsg {
-        timestamp: stamp(ns),
-        parent_frame_id,
-        child_frame_id,
-        translation: xyz(translation),
-        rotation: quat_xyzw(rotation),
-    })
-}
-
-fn quat_xyzw(q: [f64; 4]) -> Xyzw {
-    Xyzw::from(q)
+    parent: &str,
+    child: &str,
+    p: &Vector3<f64>,
+    q: [f64; 4],
+) -> Json {
+    serde_json::to_vec(&FrameTransformMsg::new(ns, parent, child, p, Xyzw::from(q)))
 }
 
 const JSON_SCHEMA_DIALECT: &str = "https://json-schema.org/draft/2020-12/schema";
@@ -132,31 +141,26 @@ fn joints_schema(description: &str) -> Value {
     })
 }
 
-fn vector3_schema(description: &str) -> Value {
+/// An object of number fields `names` (all required).
+fn numbers_schema(description: &str, names: &[&str]) -> Value {
+    let properties: serde_json::Map<String, Value> = names
+        .iter()
+        .map(|n| (n.to_string(), json!({"type": "number"})))
+        .collect();
     json!({
         "type": "object",
         "description": description,
-        "properties": {
-            "x": {"type": "number"},
-            "y": {"type": "number"},
-            "z": {"type": "number"}
-        },
-        "required": ["x", "y", "z"]
+        "properties": properties,
+        "required": names
     })
 }
 
+fn vector3_schema(description: &str) -> Value {
+    numbers_schema(description, &["x", "y", "z"])
+}
+
 fn quaternion_schema(description: &str) -> Value {
-    json!({
-        "type": "object",
-        "description": description,
-        "properties": {
-            "x": {"type": "number"},
-            "y": {"type": "number"},
-            "z": {"type": "number"},
-            "w": {"type": "number"}
-        },
-        "required": ["x", "y", "z", "w"]
-    })
+    numbers_schema(description, &["x", "y", "z", "w"])
 }
 
 fn object_schema(title: &str, description: &str, properties: Value) -> Value {

@@ -112,7 +112,7 @@ impl McapRecorder {
         })?;
         let mut opts = mcap::WriteOptions::new()
             .profile(options.profile.clone())
-            .library(concat!("tspvc-plant-sim ", env!("CARGO_PKG_VERSION")))
+            .library(concat!("tspvc-record ", env!("CARGO_PKG_VERSION")))
             .chunk_size(Some(options.chunk_size.max(1)));
         opts = match options.compression {
             Compression::None => opts.compression(None),
@@ -159,6 +159,26 @@ impl McapRecorder {
             schema_data,
             message_encoding,
             &BTreeMap::new(),
+        )
+    }
+
+    /// A JSON channel with one of the project's JSON Schemas ([`crate::tick_schema`], a `SCHEMA_*` name; an
+    /// unknown name registers the schema `{"type": "object"}`).
+    pub fn add_json_channel(
+        &mut self,
+        topic: &str,
+        schema: &str,
+    ) -> Result<ChannelId, RecorderError> {
+        let data =
+            crate::tick_schema(schema).unwrap_or_else(|| serde_json::json!({"type": "object"}));
+        let encoding = crate::SCHEMA_ENCODING_JSONSCHEMA;
+        let data = data.to_string();
+        self.add_channel(
+            topic,
+            schema,
+            encoding,
+            data.as_bytes(),
+            crate::MESSAGE_ENCODING_JSON,
         )
     }
 

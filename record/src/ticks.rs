@@ -6,8 +6,8 @@ use crate::error::RecorderError;
 use crate::foxglove::*;
 use crate::mcap::{ChannelId, McapRecorder, RecorderOptions, RecorderStats};
 use crate::*;
+use nalgebra::Vector3;
 use serde::Serialize;
-use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
@@ -29,17 +29,7 @@ pub struct TickChannels {
 impl TickChannels {
     /// Registers the six tick channels (with their JSON Schemas) on `rec`.
     pub fn register(rec: &mut McapRecorder) -> Result<Self, RecorderError> {
-        let mut add = |topic: &str, schema: &str| -> Result<ChannelId, RecorderError> {
-            // Every name passed below has a schema.
-            let data = tick_schema(schema).unwrap_or_else(|| json!({"type": "object"}));
-            rec.add_channel(
-                topic,
-                schema,
-                SCHEMA_ENCODING_JSONSCHEMA,
-                data.to_string().as_bytes(),
-                MESSAGE_ENCODING_JSON,
-            )
-        };
+        let mut add = |topic: &str, schema: &str| rec.add_json_channel(topic, schema);
         Ok(TickChannels {
             joint_states: add(TOPIC_JOINT_STATES, SCHEMA_JOINT_STATE)?,
             effort_command: add(TOPIC_EFFORT_COMMAND, SCHEMA_EFFORT_COMMAND)?,
@@ -76,89 +66,39 @@ impl TickChannels {
     ) -> Result<(), RecorderError> {
         let ns = time_to_ns(r.time);
         let d = &r.command.diag;
-        self.put(
-            rec,
-            self.joint_states,
-            TOPIC_JOINT_STATES,
-            ns,
-            &JointStateMsg {
-                timestamp: stamp(ns),
-                position: r.q.as_slice(),
-                velocity: r.dq.as_slice(),
-                effort_applied: r.tau_applied.as_slice(),
-            },
-        )?;
-        self.put(
-            rec,
-            self.effort_command,
-            TOPIC_EFFORT_COMMAND,
-            ns,
-            &EffortMsg {
-                timestamp: stamp(ns),
-                effort: r.command.tau.as_slice(),
-            },
-        )?;
-        self.put(
-            rec,
-            self.tcp_desired,
-            TOPIC_TCP_DESIRED,
-            ns,
-            &PoseInFrameMsg {
-                timestamp: stamp(ns),
-                frame_id: FRAME_BASE,
-                pose: Pose {
-                    position: xyz(&d.p_d),
-                    orientation: quat(&r.r_d),
-                },
-            },
-        )?;
-        self.put(
-            rec,
-            self.tcp_measured,
-            TOPIC_TCP_MEASURED,
-            ns,
-            &PoseInFrameMsg {
-                timestamp: stamp(ns),
-                frame_id: FRAME_BASE,
-                pose: Pose {
-                    position: xyz(&r.p_e),
-                    orientation: quat(&r.r_e),
-                },
-            },
-        )?;
-        self.put(
-            rec,
-            self.diagnostics,
-            TOPIC_DIAGNOSTICS,
-            ns,
-            &DiagnosticsMsg::new(ns as i64, Stage::Path, &r.command, &r.r_d),
-        )?;
-        self.put(
-            rec,
-            self.tf,
-            TOPIC_TF,
-            ns,
-            &FrameTransformMsg {
-                timestamp: stamp(ns),
-                parent_frame_id: FRAME_BASE,
-                child_frame_id: FRAME_TCP_MEASURED,
-                translation: xyz(&r.p_e),
-                rotation: quat(&r.r_e),
-            },
-        )?;
-        self.put(
-            rec,
-            self.tf,
-            TOPIC_TF,
-            ns,
-            &FrameTransformMsg {
-                timestamp: stamp(ns),
-                parent_frame_id: FRAME_BASE,
-                child_frame_id: FRAME_TCP_DESIRED,
-                translation: xyz(&d.p_d),
-                rotation: quat(&r.r_d),
-            },
-        )
+        let joints = JointStateMsg {
+            timestamp: stamp(ns),
+            position: r.q.as_slice(),
+            velocity: r.dq.as_slice(),
+            effort_applied: r.tau_applied.as_slice(),
+        };
+        self.put(rec, self.joint_states, TOPIC_JOINT_STATES, ns, &joints)?;
+        let effort = r.command.tau.as_slice();
+        let command = EffortMsg {
+            timestamp: stamp(ns),
+            effort,
+        };
+        self.put(rec, self.effort_command, TOPIC_EFFORT_COMMAND, ns, &command)?;
+        let desired = PoseInFrameMsg::new(ns, FRAME_BASE, &d.p_d, quat(&r.r_d));
+        self.put(rec, self.tcp_desired, TOPIC_TCP_DESIRED, ns, &desired)?;
+        let measured = PoseInFrameMsg::new(ns, FRAME_BASE, &r.p_e, quat(&r.r_e));
+        self.put(rec, self.tcp_measured, TOPIC_TCP_MEASURED, ns, &measured)?;
+        let diag = DiagnosticsMsg::new(ns as i64, Stage::Path, &r.command, &r.r_d);
+        self.put(rec, self.diagnostics, TOPIC_DIAGNOSTICS, ns, &diag)?;
+        // Both TCP frames on /tf, so that Foxglove's 3D panel shows them.
+        for (child, pose) in [
+            (FRAME_TCP_MEASURED, &measured),
+            (FRAME_TCP_DESIRED, &desired),
+        ] {
+            let p = Vector3::new(
+                pose.pose.position.x,
+                pose.pose.position.y,
+                pose.pose.position.z,
+            );
+            let tf = FrameTransformMsg::new(ns, FRAME_BASE, child, &p, pose.pose.orientation);
+            self.put(rec, self.tf, TOPIC_TF, ns, &tf)?;
+        }
+        Ok(())
     }
 }
 

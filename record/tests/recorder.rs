@@ -179,30 +179,20 @@ fn every_channel_has_its_topic_schema_and_encodings() {
     }
     // The two pose channels share one schema record.
     assert_eq!(summary.schemas.len(), 5);
+    // The schema of the diagnostics channel has exactly the fields the one diagnostics message writes.
     let diag = tick_schema("tspvc.Diagnostics").unwrap();
-    for field in [
-        "t",
-        "s",
-        "s_dot",
-        "s_ddot",
-        "gamma",
-        "s_ddot_min",
-        "s_ddot_max",
-        "s_ddot_cap",
-        "feasible",
-        "phase",
-        "s_dot_r",
-        "s_ddot_r",
-        "p_d",
-        "position_error",
-        "angle_error",
-        "torque_excess",
-    ] {
-        assert!(
-            diag["properties"][field].is_object(),
-            "diagnostics schema lacks {field}"
-        );
-    }
+    let cmd = tick(30).command;
+    assert_eq!(cmd.diag.s_ddot_min, f64::NEG_INFINITY);
+    let msg = serde_json::to_value(DiagnosticsMsg::new(
+        7,
+        Stage::Path,
+        &cmd,
+        &Matrix3::identity(),
+    ))
+    .unwrap();
+    let keys = |v: &Value| -> Vec<String> { v.as_object().unwrap().keys().cloned().collect() };
+    assert_eq!(keys(&msg), keys(&diag["properties"]), "schema and message");
+    assert_eq!(msg["s_ddot_min"], Value::Null);
     assert_eq!(diag["properties"]["s_ddot_min"]["type"][1], "null");
 }
 
@@ -412,24 +402,18 @@ fn generic_channels_ros2msg_cdr_and_schemaless_round_trip() {
     };
     let mut rec = McapRecorder::create_with(&path, &opts).unwrap();
     let msg_def = "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n";
-    let cdr = rec
-        .add_channel(
+    let mut joint_states = |rec: &mut McapRecorder| {
+        rec.add_channel(
             "/franka/joint_states",
             "sensor_msgs/msg/JointState",
             SCHEMA_ENCODING_ROS2MSG,
             msg_def.as_bytes(),
             MESSAGE_ENCODING_CDR,
         )
-        .unwrap();
-    let again = rec
-        .add_channel(
-            "/franka/joint_states",
-            "sensor_msgs/msg/JointState",
-            SCHEMA_ENCODING_ROS2MSG,
-            msg_def.as_bytes(),
-            MESSAGE_ENCODING_CDR,
-        )
-        .unwrap();
+        .unwrap()
+    };
+    let cdr = joint_states(&mut rec);
+    let again = joint_states(&mut rec);
     assert_eq!(cdr, again);
     let free = rec.add_channel("/debug", "", "", &[], "json").unwrap();
     assert_ne!(cdr, free);

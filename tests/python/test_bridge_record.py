@@ -118,7 +118,7 @@ def test_recorded_mcap_has_every_channel_schema_and_count(bridge_bin, tmp_path):
         assert seen == counts
         assert frames == {"tcp_measured", "tcp_desired"}
 
-    # The controller's own recording (--record): plant-sim's tick channels, one tick per command.
+    # The controller's own recording (--record): tspvc-record's tick channels, one tick per command.
     with open(tmp_path / "ticks.mcap", "rb") as f:
         s2 = make_reader(f).get_summary()
         n2 = {s2.channels[i].topic: n for i, n in s2.statistics.channel_message_counts.items()}

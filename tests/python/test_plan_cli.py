@@ -1,5 +1,5 @@
 """`tspvc plan` on the paper's circle: the plan.json contract, the geometry of the planned TCP path, the joint
-limits, the paper's T_nom, and the one-line usage errors (README, `tspvc plan`)."""
+limits, the paper's T_nom, and the one-line usage errors (docs/planning.md, `tspvc plan`)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 The inverse dynamics is an independent NumPy RNEA of the modified-DH Panda read from
 controller/models/panda.toml (tspvc_helpers.PandaModel), with the controller model's length scale 1.05 applied
-as the README defines it. It is first validated against the Pinocchio values of tests/data/panda_golden.json
+as docs/model.md defines it. It is first validated against the Pinocchio values of tests/data/panda_golden.json
 (unscaled model) and against `tspvc model --length-scale 1.05` (scaled model). The joint path is toppra's
 `SplineInterpolator(ik_s, ik_q, bc_type="not-a-knot")` through our IK samples; the grid is ours.
 

@@ -4,7 +4,7 @@ the Panda read from controller/models/panda.toml, toppra problem builders, and t
 Nothing here imports or calls the Rust code; the tests compare what this module computes with what the
 `tspvc` binary writes.
 
-Model conventions (README "Model file", controller/models/panda.toml): Craig modified DH, the transform from
+Model conventions (docs/model.md, controller/models/panda.toml): Craig modified DH, the transform from
 frame i-1 to frame i is RotX(alpha) TransX(a) RotZ(q_i + theta_offset) TransZ(d); each link carries its mass,
 its centre of mass `com` in the link frame and its inertia tensor about the CoM with axes parallel to the link
 frame; the fixed `[flange]` row follows joint 7 and the TCP is TransZ(tcp_offset) after the flange;
@@ -26,7 +26,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 PANDA_TOML = REPO_ROOT / "controller" / "models" / "panda.toml"
 PANDA_GOLDEN = REPO_ROOT / "tests" / "data" / "panda_golden.json"
 
-# The paper's circle (README, `tspvc plan`): p_d(s) = [0.384 + 0.2 cos 2πs, 0.2 sin 2πs, 0.413] and
+# The paper's circle (docs/planning.md, `tspvc plan`): p_d(s) = [0.384 + 0.2 cos 2πs, 0.2 sin 2πs, 0.413] and
 # R_d = rot(x, π)·rot(x, π/4) = rot(x, 5π/4).
 CIRCLE_CENTRE = np.array([0.384, 0.0, 0.413])
 CIRCLE_RADIUS = 0.2

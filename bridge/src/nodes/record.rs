@@ -34,11 +34,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tspvc_record::{
-    frame_transform_json, pose_in_frame_json, tick_schema, ChannelId, Compression, DiagnosticsMsg,
-    McapRecorder, RecorderError, RecorderOptions, RecorderStats, FRAME_BASE, FRAME_TCP_DESIRED,
+    frame_transform_json, pose_in_frame_json, ChannelId, Compression, DiagnosticsMsg, McapRecorder,
+    RecorderError, RecorderOptions, RecorderStats, FRAME_BASE, FRAME_TCP_DESIRED,
     FRAME_TCP_MEASURED, MESSAGE_ENCODING_CDR, MESSAGE_ENCODING_JSON, SCHEMA_DIAGNOSTICS,
-    SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_ROS2MSG, SCHEMA_FRAME_TRANSFORM,
-    SCHEMA_POSE_IN_FRAME, TOPIC_TF,
+    SCHEMA_ENCODING_ROS2MSG, SCHEMA_FRAME_TRANSFORM, SCHEMA_POSE_IN_FRAME, TOPIC_TF,
 };
 use zenoh::Wait;
 
@@ -93,14 +92,7 @@ struct Channels {
 }
 
 fn foxglove(rec: &mut McapRecorder, topic: &str, schema: &str) -> Result<ChannelId, RecorderError> {
-    let s = tick_schema(schema).unwrap_or_default();
-    rec.add_channel(
-        topic,
-        schema,
-        SCHEMA_ENCODING_JSONSCHEMA,
-        s.to_string().as_bytes(),
-        MESSAGE_ENCODING_JSON,
-    )
+    rec.add_json_channel(topic, schema)
 }
 
 impl Channels {
@@ -134,14 +126,7 @@ impl Channels {
                 &meta,
             )
         } else if leaf == "diagnostics" {
-            let s = tick_schema(SCHEMA_DIAGNOSTICS).unwrap_or_default();
-            rec.add_channel(
-                &topic,
-                SCHEMA_DIAGNOSTICS,
-                SCHEMA_ENCODING_JSONSCHEMA,
-                s.to_string().as_bytes(),
-                MESSAGE_ENCODING_JSON,
-            )
+            rec.add_json_channel(&topic, SCHEMA_DIAGNOSTICS)
         } else if encoding.starts_with("application/json") {
             rec.add_channel(&topic, "", "", &[], MESSAGE_ENCODING_JSON)
         } else {

@@ -218,3 +218,25 @@ pub fn friction_torque(model: &Model, qd: &Vector7) -> Vector7 {
         }),
     }
 }
+
+/// One classical Runge–Kutta step of q̈ = f(q, q̇) over `h`: the increments (Δq, Δq̇) to add to (q, q̇).
+/// None when `f` does (a forward dynamics that failed). The plant simulator and the tests integrate with it.
+pub fn rk4_increment(
+    q: &Vector7,
+    dq: &Vector7,
+    h: f64,
+    mut f: impl FnMut(&Vector7, &Vector7) -> Option<Vector7>,
+) -> Option<(Vector7, Vector7)> {
+    let (q, v) = (*q, *dq);
+    let k1v = f(&q, &v)?;
+    let k2q = v + k1v * (h / 2.0);
+    let k2v = f(&(q + v * (h / 2.0)), &k2q)?;
+    let k3q = v + k2v * (h / 2.0);
+    let k3v = f(&(q + k2q * (h / 2.0)), &k3q)?;
+    let k4q = v + k3v * h;
+    let k4v = f(&(q + k3q * h), &k4q)?;
+    Some((
+        (v + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0),
+        (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0),
+    ))
+}

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 pub use dynamics::{
     crba, forward_dynamics, friction_torque, gravity, kinetic_energy, nonlinear_effects,
-    potential_energy, rnea, tick_terms,
+    potential_energy, rk4_increment, rnea, tick_terms,
 };
 pub use kinematics::{
     forward_kinematics, tcp_jacobian, tcp_jdot_qdot, tcp_kinematics, Pose, TcpKinematics,

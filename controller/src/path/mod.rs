@@ -197,7 +197,7 @@ fn default_v() -> [f64; 3] {
     [0.0, 1.0, 0.0]
 }
 /// The default desired orientation of the circle: rot(x, π)·rot(x, π/4), the tool pointing down and tilted by
-/// π/4 (our reading of the paper's "rot(x, π/4)"; see the README).
+/// π/4 (our reading of the paper's "rot(x, π/4)"; see docs/planning.md).
 fn default_orientation() -> OrientationDescription {
     OrientationDescription::Rotations(vec![
         ElementaryRotation::deg('x', 180.0),

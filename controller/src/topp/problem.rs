@@ -10,8 +10,10 @@ use serde::{Deserialize, Serialize};
 pub enum Scheme {
     /// At s_i only, with (u_i, x_i).
     #[default]
+    #[serde(alias = "collocation")]
     Collocation,
     /// At s_i with (u_i, x_i) and at s_{i+1} with (u_i, x_i + 2Δ_i u_i), as toppra's `Interpolation`.
+    #[serde(alias = "interpolation")]
     Interpolation,
 }
 
