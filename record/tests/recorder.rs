@@ -402,7 +402,7 @@ fn generic_channels_ros2msg_cdr_and_schemaless_round_trip() {
     };
     let mut rec = McapRecorder::create_with(&path, &opts).unwrap();
     let msg_def = "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n";
-    let mut joint_states = |rec: &mut McapRecorder| {
+    let joint_states = |rec: &mut McapRecorder| {
         rec.add_channel(
             "/franka/joint_states",
             "sensor_msgs/msg/JointState",
