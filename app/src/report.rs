@@ -15,7 +15,11 @@ fn label(r: &RunJson) -> String {
     format!(
         "Controller {}{}",
         r.controller,
-        if r.pvc { "+PVC" } else { "" }
+        match (r.pvc, r.pvc_mode) {
+            (false, _) => "",
+            (true, tspvc_controller::config::PvcMode::Paper) => "+PVC",
+            (true, tspvc_controller::config::PvcMode::Robust) => "+robust PVC",
+        }
     )
 }
 
@@ -36,7 +40,7 @@ pub fn scenario_table(index: usize, sc: &ScenarioJson) -> String {
         s,
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
-    for r in &sc.runs {
+    for r in sc.runs.iter().chain(&sc.robust_runs) {
         let p = r.paper.as_ref();
         let kg = match (r.k_gamma, r.k_gamma_paper) {
             (None, _) => "-".to_string(),
@@ -67,21 +71,26 @@ pub fn scenario_table(index: usize, sc: &ScenarioJson) -> String {
     s
 }
 
-/// The findings list, each marked reproduced or not.
+/// The findings list, each marked reproduced or not, with the paper's PVC and with the robust one.
 pub fn findings_list(j: &StudyJson) -> String {
+    let verdict = |ok: bool| if ok { "reproduced" } else { "NOT reproduced" };
     let mut s = String::new();
-    for f in &j.findings {
+    for (i, f) in j.findings.iter().enumerate() {
+        let _ = writeln!(s, "- {}", f.claim);
         let _ = writeln!(
             s,
-            "- [{}] {} — {}",
-            if f.reproduced {
-                "reproduced"
-            } else {
-                "NOT reproduced"
-            },
-            f.claim,
+            "  - paper PVC: [{}] {}",
+            verdict(f.reproduced),
             f.evidence
         );
+        if let Some(r) = j.findings_robust.get(i) {
+            let _ = writeln!(
+                s,
+                "  - robust PVC: [{}] {}",
+                verdict(r.reproduced),
+                r.evidence
+            );
+        }
     }
     s
 }

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
-use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::model::Model;
 use tspvc_controller::paper::{self, published_row, PaperRow, SCENARIOS};
 use tspvc_controller::plan::{Plan, PlanConfig, PlanError};
@@ -58,6 +58,8 @@ impl Default for StudyOptions {
 pub struct RunJson {
     pub controller: u8,
     pub pvc: bool,
+    /// The PVC law ("paper" or "robust"; "paper" without PVC).
+    pub pvc_mode: PvcMode,
     /// The k_γ used (null without PVC).
     pub k_gamma: Option<f64>,
     /// The tuned k_γ (null without PVC, or when no k_γ ≤ 3000 removes the violations).
@@ -88,6 +90,8 @@ pub struct ScenarioJson {
     #[serde(rename = "T_nom_paper")]
     pub t_nom_paper: f64,
     pub runs: Vec<RunJson>,
+    /// Controllers 1–3 with the robust PVC, at the k_γ of the paper-PVC runs (not recorded).
+    pub robust_runs: Vec<RunJson>,
     pub files: Vec<String>,
 }
 
@@ -114,7 +118,11 @@ pub struct StudyTimings {
 #[derive(Clone, Debug, Serialize)]
 pub struct StudyJson {
     pub scenarios: Vec<ScenarioJson>,
+    /// The paper's findings decided on the paper-PVC runs.
     pub findings: Vec<Finding>,
+    /// The same findings decided with the robust PVC in place of the paper's (the runs without PVC are
+    /// the same).
+    pub findings_robust: Vec<Finding>,
     pub k_gamma_choice: KGammaChoice,
     /// The PVC look-ahead in ticks (ours; 0 = the paper's PVC).
     pub lookahead_ticks: usize,
@@ -229,7 +237,10 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
                     KGammaChoice::Tuned => tuned_k.unwrap_or(3000.0),
                     KGammaChoice::Paper => SCENARIOS[si].k_gamma(c),
                 };
-                jobs.push((si, c, pvc, k, tuned_k));
+                jobs.push((si, c, pvc, PvcMode::Paper, k, tuned_k));
+                if pvc {
+                    jobs.push((si, c, pvc, PvcMode::Robust, k, tuned_k));
+                }
             }
         }
     }
@@ -243,19 +254,24 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
     );
     let done = std::sync::atomic::AtomicUsize::new(0);
     let total = jobs.len();
-    let results = parallel_map(&jobs, opts.threads, |&(si, c, pvc, k, _)| {
+    let results = parallel_map(&jobs, opts.threads, |&(si, c, pvc, mode, k, _)| {
         let sc = &SCENARIOS[si];
         let plant = PlantConfig {
             mass_scale: sc.plant_mass_scale,
             ..PlantConfig::default()
         };
+        let cfg = ControllerConfig {
+            pvc_mode: mode,
+            ..study_controller(c, pvc, Some(k))
+        };
+        let robust = mode == PvcMode::Robust;
         let r = run(
             &plan,
             &nominal,
-            &study_controller(c, pvc, Some(k)),
+            &cfg,
             &plant,
             &RunLimits::default(),
-            opts.record,
+            opts.record && !robust,
         );
         let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
         if let Ok(o) = &r {
@@ -264,7 +280,11 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
                 &format!(
                     "  [{n}/{total}] {} / {c}{}: T = {:.3} s, RMSE {:.2} mm, violations {}",
                     sc.name,
-                    if pvc { " + PVC" } else { "" },
+                    match (pvc, robust) {
+                        (false, _) => "",
+                        (true, false) => " + PVC",
+                        (true, true) => " + robust PVC",
+                    },
                     o.metrics.t,
                     o.metrics.rmse_pos_mm,
                     o.metrics.torque_violation_ticks
@@ -284,22 +304,44 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             t_nom: plan.t_nom(),
             t_nom_paper: paper::T_NOM,
             runs: Vec::new(),
+            robust_runs: Vec::new(),
             files: Vec::new(),
         })
         .collect();
-    for ((si, c, pvc, k, tuned_k), r) in jobs.into_iter().zip(results) {
+    for ((si, c, pvc, mode, k, tuned_k), r) in jobs.into_iter().zip(results) {
         let o = r?;
-        let cfg = study_controller(c, pvc, Some(k));
-        scenarios[si]
-            .runs
-            .push(run_json(&o.metrics, &cfg, si, tuned_k));
-        outcomes[si].push(o);
+        let cfg = ControllerConfig {
+            pvc_mode: mode,
+            ..study_controller(c, pvc, Some(k))
+        };
+        let j = run_json(&o.metrics, &cfg, si, tuned_k);
+        if mode == PvcMode::Robust {
+            scenarios[si].robust_runs.push(j);
+        } else {
+            scenarios[si].runs.push(j);
+            outcomes[si].push(o);
+        }
     }
-    let findings = findings(&scenarios, opts.k_gamma);
+    let findings_paper = findings(&scenarios, opts.k_gamma);
+    let with_robust: Vec<ScenarioJson> = scenarios
+        .iter()
+        .map(|sc| ScenarioJson {
+            runs: sc
+                .runs
+                .iter()
+                .filter(|r| !r.pvc)
+                .chain(sc.robust_runs.iter())
+                .cloned()
+                .collect(),
+            ..sc.clone()
+        })
+        .collect();
+    let findings_robust = findings(&with_robust, opts.k_gamma);
     Ok(StudyResult {
         json: StudyJson {
             scenarios,
-            findings,
+            findings: findings_paper,
+            findings_robust,
             k_gamma_choice: opts.k_gamma,
             lookahead_ticks: opts.lookahead_ticks,
             threads: opts.threads,
@@ -326,6 +368,11 @@ fn run_json(
     RunJson {
         controller: c.number(),
         pvc: cfg.pvc,
+        pvc_mode: if cfg.pvc {
+            cfg.pvc_mode
+        } else {
+            PvcMode::Paper
+        },
         k_gamma: cfg.pvc.then(|| cfg.k_gamma()),
         k_gamma_tuned: if cfg.pvc { tuned } else { None },
         k_gamma_paper: cfg.pvc.then(|| SCENARIOS[scenario].k_gamma(c)),
@@ -333,7 +380,9 @@ fn run_json(
         k_q: (c != Nullspace::Damping).then(|| cfg.k_q()),
         d_q: cfg.d_q(),
         metrics: m.clone(),
-        paper: published_row(&SCENARIOS[scenario], c.number(), cfg.pvc),
+        paper: (cfg.pvc_mode == PvcMode::Paper || !cfg.pvc)
+            .then(|| published_row(&SCENARIOS[scenario], c.number(), cfg.pvc))
+            .flatten(),
         files: Vec::new(),
     }
 }

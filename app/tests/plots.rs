@@ -99,6 +99,8 @@ fn records() -> Vec<TickRecord> {
                     position_error: 0.0,
                     angle_error: 0.0,
                     torque_excess: 0.0,
+                    saturated: false,
+                    tau_law: Vector7::zeros(),
                     s_ddot_cap: if t > 0.5 && t < 0.7 {
                         smax - 1.0
                     } else {

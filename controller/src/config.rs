@@ -79,6 +79,19 @@ pub enum InfeasiblePolicy {
     LeastViolation,
 }
 
+/// Which path-velocity law PVC runs (docs/controller.md, "Robust PVC").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PvcMode {
+    /// The paper's law (21)–(23): s̈ saturated to the bounds of the tick, the lower bound winning when they
+    /// cross (by `infeasible_policy`), γ adapting only while the robot lags the reference.
+    Paper,
+    /// Ours: the same law with a speed ceiling that takes precedence over the lower bound (ṡ never runs above
+    /// γṡ_r because a bound pushes it), and γ that also adapts while the bounds push the path forward.
+    #[default]
+    Robust,
+}
+
 /// The path-acceleration feedforward of the s-integration (docs/equations.md §4.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -93,6 +106,9 @@ pub enum Feedforward {
     Pointwise,
 }
 
+/// The disturbance observer's gain (1/s) of the robust mode: a filter time constant of 5 ms.
+pub const DEFAULT_OBSERVER_GAIN: f64 = 200.0;
+
 /// Every setting of the controller. Unset fields take the paper's values; k_γ, K_q and D_q default per
 /// controller (Table I).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -102,6 +118,17 @@ pub struct ControllerConfig {
     pub controller: Nullspace,
     /// Path-velocity control on (eqs. (21)–(23)) or off (s̈ = s̈_r + α/2 (ṡ_r² − ṡ²), γ ≡ 1).
     pub pvc: bool,
+    /// The PVC law: `robust` (ours, the default) or `paper`.
+    pub pvc_mode: PvcMode,
+    /// Robust PVC: the rate (1/s) at which γ returns towards 1 on ticks where the reference acceleration
+    /// lies inside the torque bounds and the path does not lag (the paper's γ never rises).
+    pub gamma_recovery: f64,
+    /// Robust PVC: how far (a fraction of γṡ_r) the lower bound may push ṡ above the reference.
+    pub speed_tolerance: f64,
+    /// Gain (1/s) of the disturbance observer that estimates the joint torque the model does not explain
+    /// (an unmodelled tool, model error, friction) and compensates it; 0: off. When absent: 200 in the
+    /// robust mode, 0 in the paper's.
+    pub observer_gain: Option<f64>,
     /// Phase-plane feedback gain α of (22), per unit of s.
     pub alpha: f64,
     /// Adaptation gain k_γ of (23); the controller's Table I value when absent.
@@ -161,6 +188,10 @@ impl Default for ControllerConfig {
         ControllerConfig {
             controller: Nullspace::JointPath,
             pvc: true,
+            pvc_mode: PvcMode::Robust,
+            gamma_recovery: 2.0,
+            speed_tolerance: 0.05,
+            observer_gain: None,
             alpha: 20.0,
             k_gamma: None,
             k_q: None,
@@ -206,6 +237,14 @@ impl ControllerConfig {
         self.k_gamma
             .unwrap_or_else(|| crate::paper::k_gamma(self.controller, false))
     }
+    /// The disturbance observer's gain in force: the set value, else 200 1/s in the robust mode and 0
+    /// (off) in the paper's.
+    pub fn observer_gain(&self) -> f64 {
+        self.observer_gain.unwrap_or(match self.pvc_mode {
+            PvcMode::Robust => DEFAULT_OBSERVER_GAIN,
+            PvcMode::Paper => 0.0,
+        })
+    }
     pub fn k_q(&self) -> f64 {
         self.k_q
             .unwrap_or_else(|| crate::paper::nullspace_gains(self.controller).0)
@@ -233,6 +272,9 @@ impl ControllerConfig {
         };
         let nonneg = [
             ("alpha", Some(self.alpha)),
+            ("gamma_recovery", Some(self.gamma_recovery)),
+            ("speed_tolerance", Some(self.speed_tolerance)),
+            ("observer_gain", self.observer_gain),
             ("k_gamma", self.k_gamma),
             ("k_q", self.k_q),
             ("d_q", self.d_q),

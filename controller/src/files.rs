@@ -1,8 +1,8 @@
-//! The library's only file system access: reading a model file, a path file or a setup file. Everything else
+//! The library's only file system access: reading a model file, a payload file, a path file or a setup file. Everything else
 //! in the crate is maths on values; callers that have no files (an FMU with its resources, a test) use the
 //! `from_toml_str` functions these wrap.
 
-use crate::model::{Model, ModelError};
+use crate::model::{Model, ModelError, PayloadDescription};
 use crate::path::{PathDescription, PathError};
 use crate::setup::{SetupError, SetupFile};
 use serde::de::DeserializeOwned;
@@ -17,6 +17,17 @@ pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
         source,
     })?;
     Model::from_toml_str(&text, &file)
+}
+
+/// Reads and checks a TOML file with a `[payload]` table (an end-effector load, e.g. `franka_hand.toml`).
+pub fn read_payload(path: impl AsRef<Path>) -> Result<PayloadDescription, ModelError> {
+    let path = path.as_ref();
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    PayloadDescription::from_toml_str(&text, &file)
 }
 
 /// The nominal robot of a setup: the model file when given, else the bundled Panda.

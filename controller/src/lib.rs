@@ -11,7 +11,8 @@
 //! - [`lookahead`]: the predicted controllable set that caps s̈ ahead of an MVC dip (ours, beyond the paper);
 //! - [`approach`]: the joint-space move to the planned start against a plant that does not reset;
 //! - [`setup`]: one description of what to run (model, path, plan, controller, plant, run) with one override
-//!   layer; [`files`]: reading model, path and setup files;
+//!   layer; [`options`]: the options the tools share (joint vectors, loads); [`files`]: reading model,
+//!   payload, path and setup files;
 //! - [`paper`]: the paper's study as data (scenarios, gains, k_γ, the circle, the published tables);
 //! - [`testing`]: a counting allocator and deterministic inputs for tests of control loops.
 //!
@@ -30,6 +31,7 @@ pub mod ik;
 pub mod law;
 pub mod lookahead;
 pub mod model;
+pub mod options;
 pub mod paper;
 pub mod path;
 pub mod plan;

@@ -7,7 +7,7 @@
 //! link-length error) and Table II (5 % length and 10 % mass error); T_nom = 0.586 s. Every CLI command, the
 //! FMUs, the bridge, the tests and the benches take these presets from here.
 
-use crate::config::{ControllerConfig, Nullspace};
+use crate::config::{ControllerConfig, Nullspace, PvcMode};
 use crate::model::{Model, ModelError};
 use crate::path::PathDescription;
 use crate::plan::{Plan, PlanConfig, PlanError};
@@ -116,7 +116,7 @@ pub fn nullspace_gains(controller: Nullspace) -> (f64, f64) {
 }
 
 /// The controller configuration of a study run: the paper's parameters (Tables I–II) for `controller`, PVC
-/// on or off, and k_γ (ignored without PVC; the scenario-1 value when None).
+/// on or off, and k_γ (ignored without PVC; the scenario-1 value when None), with the paper's PVC law.
 pub fn controller_config(
     controller: Nullspace,
     pvc: bool,
@@ -129,6 +129,7 @@ pub fn controller_config(
         k_gamma: if pvc { k_gamma } else { None },
         k_q: Some(k_q),
         d_q: Some(d_q),
+        pvc_mode: PvcMode::Paper,
         ..ControllerConfig::default()
     }
 }

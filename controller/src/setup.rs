@@ -30,7 +30,7 @@
 //! ```
 
 use crate::config::{ConfigError, ControllerConfig};
-use crate::model::{Model, ModelError, Vector7, NJ};
+use crate::model::{Model, ModelError, PayloadDescription, Vector7};
 use crate::paper;
 use crate::path::PathDescription;
 use crate::plan::{Plan, PlanConfig, PlanError, PlanStage};
@@ -50,8 +50,11 @@ pub struct ModelSection {
     pub length_scale: f64,
     /// Every mass and inertia × this.
     pub mass_scale: f64,
-    /// TCP offset along the flange z-axis (m), before length scaling; the model file's when absent.
+    /// TCP offset along the flange z-axis (m), before length scaling; the model file's TCP when absent.
     pub tcp_offset: Option<f64>,
+    /// The end-effector load (mass, centre of mass in the flange frame, inertia about it), replacing the
+    /// model file's `[payload]`; before scaling. The model file's load when absent.
+    pub payload: Option<PayloadDescription>,
 }
 
 impl Default for ModelSection {
@@ -61,6 +64,7 @@ impl Default for ModelSection {
             length_scale: paper::MODEL_LENGTH_SCALE,
             mass_scale: 1.0,
             tcp_offset: None,
+            payload: None,
         }
     }
 }
@@ -131,6 +135,9 @@ pub enum SetupError {
     Config(#[from] ConfigError),
     #[error("setup: {0}")]
     Value(String),
+    /// A bad option value (a flag, a node's option), named in the message.
+    #[error(transparent)]
+    Usage(#[from] UsageError),
 }
 
 fn one_line(e: impl std::fmt::Display) -> String {
@@ -349,17 +356,31 @@ impl<P, R> Setup<P, R> {
         self.path.clone().unwrap_or_else(paper::circle)
     }
 
-    /// The controller's model: `nominal` (the model file's robot) with the section's TCP offset and scales.
-    pub fn controller_model(&self, nominal: &Model) -> Result<Model, ModelError> {
-        let base = match self.model.tcp_offset {
-            Some(off) => {
-                let mut d = nominal.description.clone();
-                d.tcp_offset = off;
-                Model::from_description(d, "[model] tcp_offset")?
-            }
+    /// The robot as the setup describes it, before the controller's perturbation: `nominal` (the model
+    /// file's robot) with the `[model]` TCP offset and load. A simulated plant starts from this robot.
+    pub fn robot(&self, nominal: &Model) -> Result<Model, ModelError> {
+        let mut m = match self.model.tcp_offset {
+            Some(off) => nominal.with_tcp_offset(off)?,
             None => nominal.clone(),
         };
-        base.perturbed(self.model.length_scale, self.model.mass_scale)
+        if let Some(p) = self.model.payload {
+            m = m.with_payload(Some(p))?;
+        }
+        Ok(m)
+    }
+
+    /// The controller's model: [`Setup::robot`] with the section's scales (which scale the load too).
+    pub fn controller_model(&self, nominal: &Model) -> Result<Model, ModelError> {
+        self.robot(nominal)?
+            .perturbed(self.model.length_scale, self.model.mass_scale)
+    }
+
+    /// The load in force of the `[model]` section: its own, else the model file's, else none.
+    pub fn payload_in_force(&self, nominal: &Model) -> PayloadDescription {
+        self.model
+            .payload
+            .or_else(|| nominal.payload().copied())
+            .unwrap_or(PayloadDescription::NONE)
     }
 
     /// Plans the setup's path on the controller's model of `nominal`.
@@ -382,50 +403,9 @@ impl<P, R> Setup<P, R> {
     }
 }
 
-/// A bad value of an option (a command-line flag, a node's option); the message names the option and what
-/// is wrong, e.g. `--grid: must be at least 2, got 1`. The one usage error of the project's tools: they exit
-/// with code 2 on it.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{0}")]
-pub struct UsageError(pub String);
-
-/// A text that should be seven comma-separated finite numbers (a joint vector on a command line or in a
-/// message) and is not: says what is wrong and with which joint.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum JointVectorError {
-    #[error("expected {NJ} comma-separated numbers (one per joint), got {count} in \"{text}\"")]
-    Count { count: usize, text: String },
-    #[error("value {joint} (joint {joint}) is not a number: \"{text}\"")]
-    NotANumber { joint: usize, text: String },
-    #[error("value {joint} (joint {joint}) must be finite, got \"{text}\"")]
-    NotFinite { joint: usize, text: String },
-}
-
-/// Parses `q1,...,q7`.
-pub fn parse_joint_vector(text: &str) -> Result<Vector7, JointVectorError> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != NJ {
-        return Err(JointVectorError::Count {
-            count: parts.len(),
-            text: text.to_owned(),
-        });
-    }
-    let mut v = Vector7::zeros();
-    for (i, p) in parts.iter().enumerate() {
-        let x: f64 = p.parse().map_err(|_| JointVectorError::NotANumber {
-            joint: i + 1,
-            text: (*p).to_owned(),
-        })?;
-        if !x.is_finite() {
-            return Err(JointVectorError::NotFinite {
-                joint: i + 1,
-                text: (*p).to_owned(),
-            });
-        }
-        v[i] = x;
-    }
-    Ok(v)
-}
+pub use crate::options::{
+    parse_joint_vector, parse_numbers, JointVectorError, LoadFlags, UsageError,
+};
 
 #[cfg(test)]
 mod tests {

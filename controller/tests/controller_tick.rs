@@ -130,6 +130,7 @@ fn tau_is_beta1_sddot_plus_beta2_and_feasible_bounds_keep_it_inside_the_limits()
     let cfg = ControllerConfig {
         controller: Nullspace::JointPath,
         k_gamma: Some(12.0),
+        pvc_mode: PvcMode::Paper,
         ..ControllerConfig::default()
     };
     let mut probe = Controller::new(plan.clone(), cfg.clone()).unwrap();
@@ -153,7 +154,11 @@ fn tau_is_beta1_sddot_plus_beta2_and_feasible_bounds_keep_it_inside_the_limits()
         // τ = β1 s̈ + β2 exactly, with the torque map of the same state.
         let map = probe.torque_map_at(m, d.s, d.s_dot).unwrap();
         let tau = map.beta1 * d.s_ddot + map.beta2;
-        assert_eq!(tau, c.tau, "τ ≠ β1 s̈ + β2 at s = {}", d.s);
+        assert_eq!(tau, d.tau_law, "τ ≠ β1 s̈ + β2 at s = {}", d.s);
+        // The output is the law's torque, saturated at the limits.
+        for i in 0..NJ {
+            assert_eq!(c.tau[i], tau[i].clamp(lim.tau_min[i], lim.tau_max[i]));
+        }
         if d.feasible && d.s < 1.0 - cfg_end_window() {
             feasible_path_ticks += 1;
             for i in 0..NJ {

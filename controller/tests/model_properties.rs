@@ -163,8 +163,13 @@ fn edited(f: impl Fn(&str) -> String) -> Result<Model, ModelError> {
 fn model_file_errors_name_what_is_wrong_and_where() {
     let msg = |r: Result<Model, ModelError>| r.expect_err("must fail").to_string();
     // Missing field.
-    let e = msg(edited(|s| s.replacen("tcp_offset = 0.1034", "", 1)));
-    assert!(e.contains("edited.toml") && e.contains("tcp_offset"), "{e}");
+    let e = msg(edited(|s| s.replacen("mass = 0.646926", "", 1)));
+    assert!(e.contains("edited.toml") && e.contains("mass"), "{e}");
+    // A [tcp] table beside a non-zero tcp_offset.
+    let e = msg(edited(|s| {
+        format!("{s}\n[tcp]\nposition = [0.0, 0.0, 0.2]\n")
+    }));
+    assert!(e.contains("tcp_offset") && e.contains("[tcp]"), "{e}");
     // Wrong count.
     let e = msg(edited(|s| {
         let cut = s.rfind("[[joint]]").unwrap();

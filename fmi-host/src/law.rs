@@ -457,6 +457,9 @@ impl FmuLaw {
                 position_error,
                 angle_error,
                 torque_excess: d(6, 0.0),
+                // The FMU outputs the saturated torque and the law's excess, not the law's torque.
+                saturated: d(6, 0.0) > 0.0,
+                tau_law: tau,
                 s_ddot_cap: bound(d(10, f64::INFINITY)),
             },
         })

@@ -11,7 +11,7 @@ use crate::load_nominal;
 use crate::model::{Ctx, FmuModel, ModelInfo, StepOk};
 use crate::variables::*;
 use tspvc_controller::geometry;
-use tspvc_controller::model::{Model, Vector7, NJ};
+use tspvc_controller::model::{InertiaEntries, Model, PayloadDescription, Vector7, NJ};
 use tspvc_plant_sim::plant::{Plant, PlantConfig};
 
 /// The variables of the plant FMU.
@@ -22,6 +22,10 @@ pub enum Key {
     MassScale,
     LengthScale,
     TcpOffset,
+    /// The load the robot carries: mass, centre of mass (flange frame), inertia entries about it.
+    PayloadMass,
+    PayloadCom(usize),
+    PayloadInertia(usize),
     SaturateTorque,
     Friction,
     IntegratorStep,
@@ -80,6 +84,8 @@ pub struct PlantFmu {
     length_scale: f64,
     /// None: the model file's.
     tcp_offset: Option<f64>,
+    /// None: the model file's load (scaled with the robot); set: this load, as given.
+    payload: Option<PayloadDescription>,
     saturate_torque: bool,
     friction: bool,
     integrator_step: f64,
@@ -96,7 +102,20 @@ impl PlantFmu {
             substeps,
             saturate_torque: self.saturate_torque,
             friction: self.friction,
+            payload: self.payload,
         }
+    }
+
+    /// The load in force: the parameters' once one was set, else the model file's (unscaled), else none.
+    fn payload_in_force(&self, ctx: &Ctx) -> Result<PayloadDescription, FmuError> {
+        Ok(match self.payload {
+            Some(p) => p,
+            None => self
+                .nominal(ctx)?
+                .payload()
+                .copied()
+                .unwrap_or(PayloadDescription::NONE),
+        })
     }
 
     /// The robot the plant simulates: `resources/panda.toml` (else the bundled Panda) with the parameter
@@ -104,11 +123,7 @@ impl PlantFmu {
     fn nominal(&self, ctx: &Ctx) -> Result<Model, FmuError> {
         let m = load_nominal(None, ctx.resources)?;
         Ok(match self.tcp_offset {
-            Some(off) => {
-                let mut d = m.description.clone();
-                d.tcp_offset = off;
-                Model::from_description(d, "parameter tcp_offset")?
-            }
+            Some(off) => m.with_tcp_offset(off)?,
             None => m,
         })
     }
@@ -150,6 +165,7 @@ impl FmuModel for PlantFmu {
         let d = PlantConfig::default();
         let panda = Model::panda();
         let tcp = panda.description.tcp_offset;
+        let load = panda.payload().copied().unwrap_or(PayloadDescription::NONE);
         let mut t = Table::new();
         t.reals(
             "q0",
@@ -187,6 +203,31 @@ impl FmuModel for PlantFmu {
             PARAMETER.unit("m"),
             Some(tcp),
             "TCP offset along the flange z-axis before length scaling (default: the model file's)",
+        )
+        .real(
+            "payload_mass",
+            Key::PayloadMass,
+            PARAMETER.unit("kg"),
+            Some(load.mass),
+            "End-effector load the robot carries: mass (default: the model file's load, scaled with \
+             the robot; once a payload parameter is set, the load as given)",
+        )
+        .reals(
+            "payload_com",
+            3,
+            Key::PayloadCom,
+            PARAMETER.unit("m"),
+            Some(&load.com),
+            "End-effector load: centre of mass in the flange frame",
+        )
+        .reals(
+            "payload_inertia",
+            6,
+            Key::PayloadInertia,
+            PARAMETER.unit("kg.m2"),
+            Some(&load.inertia.to_array()),
+            "End-effector load: inertia tensor entries xx, xy, xz, yy, yz, zz about its centre of \
+             mass, flange axes",
         )
         .boolean(
             "saturate_torque",
@@ -277,6 +318,7 @@ impl FmuModel for PlantFmu {
             mass_scale: d.mass_scale,
             length_scale: d.length_scale,
             tcp_offset: None,
+            payload: None,
             saturate_torque: d.saturate_torque,
             friction: d.friction,
             integrator_step: d.dt,
@@ -300,6 +342,9 @@ impl FmuModel for PlantFmu {
                     None => Ok(self.nominal(ctx)?.description.tcp_offset),
                 }
             }
+            PayloadMass => return Ok(self.payload_in_force(ctx)?.mass),
+            PayloadCom(i) => return Ok(self.payload_in_force(ctx)?.com[i]),
+            PayloadInertia(i) => return Ok(self.payload_in_force(ctx)?.inertia.to_array()[i]),
             _ => {}
         }
         let o = &self.sim(ctx)?.out;
@@ -315,10 +360,27 @@ impl FmuModel for PlantFmu {
         })
     }
 
-    fn set_real(&mut self, key: Key, v: f64, _ctx: &Ctx) -> Result<(), FmuError> {
+    fn set_real(&mut self, key: Key, v: f64, ctx: &Ctx) -> Result<(), FmuError> {
         use Key::*;
         if let Tau(i) = key {
             self.tau[i] = v;
+            return Ok(());
+        }
+        if matches!(key, PayloadMass | PayloadCom(_) | PayloadInertia(_)) {
+            let mut p = self.payload_in_force(ctx)?;
+            match key {
+                PayloadMass => p.mass = v,
+                PayloadCom(i) => p.com[i] = v,
+                PayloadInertia(i) => {
+                    let mut a = p.inertia.to_array();
+                    a[i] = v;
+                    p.inertia = InertiaEntries::from_array(a);
+                }
+                _ => {}
+            }
+            // Checked as a whole when the plant is built (a tensor is only valid once all its entries are).
+            self.payload = Some(p);
+            self.sim = None;
             return Ok(());
         }
         let positive = |name: &'static str| {

@@ -1,11 +1,11 @@
-//! The simulated plant: the true Panda (nominal model × perturbation), forward dynamics integrated with RK4
+//! The simulated plant: the true Panda (nominal model × perturbation, with the load it carries), forward dynamics integrated with RK4
 //! over each control interval with the torque held, actuator saturation, optional Gaz et al. friction, joint
 //! limit monitoring, and the measured TCP pose and twist from the true kinematics.
 
 use serde::{Deserialize, Serialize};
 use tspvc_controller::controller::Measurement;
 use tspvc_controller::model::{
-    forward_dynamics, friction_torque, rk4_increment, Data, Model, Vector7, NJ,
+    forward_dynamics, friction_torque, rk4_increment, Data, Model, PayloadDescription, Vector7, NJ,
 };
 
 /// Settings of the plant.
@@ -24,6 +24,11 @@ pub struct PlantConfig {
     pub saturate_torque: bool,
     /// Add Gaz et al. (2019) joint friction.
     pub friction: bool,
+    /// The load the robot really carries (mass, centre of mass in the flange frame, inertia about it),
+    /// replacing the nominal robot's; taken as given (the scales above do not apply to it). The nominal
+    /// robot's load, scaled, when absent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub payload: Option<PayloadDescription>,
 }
 
 impl Default for PlantConfig {
@@ -35,6 +40,7 @@ impl Default for PlantConfig {
             substeps: 1,
             saturate_torque: true,
             friction: false,
+            payload: None,
         }
     }
 }
@@ -94,9 +100,14 @@ impl Plant {
                 q0.as_slice()
             )));
         }
-        let model = nominal
+        let mut model = nominal
             .perturbed(cfg.length_scale, cfg.mass_scale)
             .map_err(|e| PlantError::Config(e.to_string()))?;
+        if let Some(p) = cfg.payload {
+            model = model
+                .with_payload(Some(p))
+                .map_err(|e| PlantError::Config(e.to_string()))?;
+        }
         Ok(Plant {
             model,
             cfg,

@@ -231,7 +231,8 @@ impl MetricsAccumulator {
                 self.sum_a2 += ea * ea;
                 self.emax_p = self.emax_p.max(ep);
                 self.emax_a = self.emax_a.max(ea);
-                let excess = lim.torque_excess(&cmd.tau);
+                // The law's torque before saturation (the paper's violation metric).
+                let excess = cmd.diag.torque_excess;
                 if excess > 1e-9 {
                     self.viol_ticks += 1;
                 }

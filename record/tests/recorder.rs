@@ -58,6 +58,8 @@ fn tick(i: usize) -> TickRecord {
         position_error: 1e-4 * x,
         angle_error: 2e-4 * x,
         torque_excess: 0.0,
+        saturated: false,
+        tau_law: Vector7::zeros(),
         // No cap on every third tick.
         s_ddot_cap: match i % 3 {
             0 => f64::INFINITY,

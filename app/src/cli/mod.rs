@@ -22,7 +22,8 @@ use tspvc_controller::paper::{Scenario, UnknownScenario};
 use tspvc_controller::path::PathError;
 use tspvc_controller::plan::PlanError;
 use tspvc_controller::setup::{
-    parse_joint_vector as parse_joints, Overrides, Setup, SetupError, SetupFile, UsageError,
+    parse_joint_vector as parse_joints, LoadFlags, Overrides, Setup, SetupError, SetupFile,
+    UsageError,
 };
 use tspvc_plant_sim::run::RunError;
 
@@ -123,6 +124,23 @@ pub fn load_model(
     let length_scale = check_scale("--length-scale", length_scale)?;
     let mass_scale = check_scale("--mass-scale", mass_scale)?;
     Ok(files::read_model_or_panda(file)?.perturbed(length_scale, mass_scale)?)
+}
+
+/// Parses `N` comma-separated finite numbers; the error names the argument.
+pub fn parse_numbers<const N: usize>(arg: &str, text: &str) -> Result<[f64; N], CliError> {
+    Ok(tspvc_controller::setup::parse_numbers::<N>(arg, text)?)
+}
+
+/// The load flags `<prefix>` (a `[payload]` file), `<prefix>-mass`, `-com`, `-inertia`, checked.
+pub fn load_flags(
+    prefix: &'static str,
+    file: Option<&std::path::Path>,
+    mass: Option<f64>,
+    com: Option<&str>,
+    inertia: Option<&str>,
+) -> Result<LoadFlags, CliError> {
+    let file = file.map(files::read_payload).transpose()?;
+    Ok(LoadFlags::parse(prefix, file, mass, com, inertia)?)
 }
 
 /// Checks q against the joint limits: an error with `strict`, a warning on stderr otherwise.

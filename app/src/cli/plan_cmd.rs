@@ -4,12 +4,13 @@ use super::{usage, CliError};
 use crate::timing::{timed_plan, PlanTimings};
 use anyhow::Context;
 use clap::Args;
+use serde::de::DeserializeOwned;
 use serde_json::json;
 use std::path::PathBuf;
 use tspvc_controller::files;
 use tspvc_controller::model::{forward_kinematics, Data, Model, Vector7, NJ};
 use tspvc_controller::plan::Plan;
-use tspvc_controller::setup::{Overrides, Setup};
+use tspvc_controller::setup::{LoadFlags, Overrides, Setup};
 use tspvc_controller::topp::Scheme;
 
 /// Options shared by the commands that plan: the setup file, and flags that override it (each under the
@@ -56,6 +57,20 @@ pub struct PlanArgs {
     /// Path speed ṡ at s = 1 (1/s) [plan.sdot_end; default 0].
     #[arg(long, allow_hyphen_values = true)]
     pub sdot_end: Option<f64>,
+    /// End-effector load file (a [payload] table, e.g. controller/models/franka_hand.toml): the load the
+    /// robot carries, in the controller's model (and the plant's of `run`) [model.payload].
+    #[arg(long, value_name = "FILE")]
+    pub payload: Option<PathBuf>,
+    /// Load mass (kg); replaces that part of the load in force [model.payload.mass].
+    #[arg(long, allow_hyphen_values = true)]
+    pub payload_mass: Option<f64>,
+    /// Load centre of mass in the flange frame, x,y,z (m) [model.payload.com].
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+    pub payload_com: Option<String>,
+    /// Load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2)
+    /// [model.payload.inertia].
+    #[arg(long, allow_hyphen_values = true, value_name = "XX,XY,XZ,YY,YZ,ZZ")]
+    pub payload_inertia: Option<String>,
     /// Fraction of each torque limit held back from the nominal profile (the controller keeps the full
     /// limits) [plan.torque_margin; default 0, the paper's setting].
     #[arg(long, allow_hyphen_values = true)]
@@ -135,10 +150,58 @@ impl PlanArgs {
         Ok(o)
     }
 
+    /// The load flags of the controller's model.
+    pub fn load(&self) -> Result<LoadFlags, CliError> {
+        super::load_flags(
+            "--payload",
+            self.payload.as_deref(),
+            self.payload_mass,
+            self.payload_com.as_deref(),
+            self.payload_inertia.as_deref(),
+        )
+    }
+
     /// The setup of these options alone (no plant, no run): `tspvc plan`.
     pub fn setup(&self) -> Result<Setup, CliError> {
-        super::build_setup(self.config.as_deref(), self.overrides()?, None, false)
+        Ok(self.build(self.overrides()?, None, false)?.0)
     }
+
+    /// The setup of the `--config` file and the overrides `o` (these flags' and the command's), with the
+    /// load flags applied on the load in force; also returns the overrides in force, for a command that
+    /// adds more on top.
+    pub fn build<P, R>(
+        &self,
+        mut o: Overrides,
+        scenario: Option<u8>,
+        has_plant: bool,
+    ) -> Result<(Setup<P, R>, Overrides), CliError>
+    where
+        P: DeserializeOwned + Default,
+        R: DeserializeOwned + Default,
+    {
+        let config = self.config.as_deref();
+        let setup = super::build_setup(config, o.clone(), scenario, has_plant)?;
+        if !set_load(&mut o, &setup, &self.load()?)? {
+            return Ok((setup, o));
+        }
+        Ok((
+            super::build_setup(config, o.clone(), scenario, has_plant)?,
+            o,
+        ))
+    }
+}
+
+/// Puts the load of the flags (on the load in force of `setup`) under `model.payload`; false when the flags
+/// give none.
+pub fn set_load<P, R>(
+    o: &mut Overrides,
+    setup: &Setup<P, R>,
+    flags: &LoadFlags,
+) -> Result<bool, CliError> {
+    if flags.is_empty() {
+        return Ok(false);
+    }
+    Ok(flags.set_model_load(o, setup, &nominal(setup)?)?)
 }
 
 /// The nominal robot of a setup: its model file, or the bundled Panda.

@@ -8,7 +8,8 @@ use anyhow::Context;
 use clap::Args;
 use std::path::PathBuf;
 use std::sync::Arc;
-use tspvc_controller::config::InfeasiblePolicy;
+use tspvc_controller::config::{InfeasiblePolicy, PvcMode};
+use tspvc_controller::model::PayloadDescription;
 use tspvc_controller::setup::Setup;
 use tspvc_plant_sim::plant::PlantConfig;
 use tspvc_plant_sim::run::{run, RunLimits};
@@ -26,6 +27,9 @@ pub struct RunArgs {
     /// Path-velocity control on (true) or off (false) [controller.pvc; default true].
     #[arg(long)]
     pub pvc: Option<bool>,
+    /// The PVC law: robust (ours, the default) or paper [controller.pvc_mode].
+    #[arg(long, value_parser = parse_pvc_mode)]
+    pub pvc_mode: Option<PvcMode>,
     /// Scenario of the paper: 1 (plant masses nominal) or 2 (plant masses x 1.1); fills plant.mass_scale and
     /// the paper's k_gamma where neither the setup file nor a flag sets them.
     #[arg(long)]
@@ -54,6 +58,20 @@ pub struct RunArgs {
     /// Plant lengths x this [plant.length_scale].
     #[arg(long, allow_hyphen_values = true)]
     pub plant_length_scale: Option<f64>,
+    /// The load the plant really carries, as a [payload] file (e.g. controller/models/franka_hand.toml);
+    /// the controller's model keeps its own (--payload): an unmodelled or mismodelled load [plant.payload].
+    #[arg(long, value_name = "FILE")]
+    pub plant_payload: Option<PathBuf>,
+    /// Plant load mass (kg); replaces that part of the plant's load in force [plant.payload.mass].
+    #[arg(long, allow_hyphen_values = true)]
+    pub plant_payload_mass: Option<f64>,
+    /// Plant load centre of mass in the flange frame, x,y,z (m) [plant.payload.com].
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+    pub plant_payload_com: Option<String>,
+    /// Plant load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2)
+    /// [plant.payload.inertia].
+    #[arg(long, allow_hyphen_values = true, value_name = "XX,XY,XZ,YY,YZ,ZZ")]
+    pub plant_payload_inertia: Option<String>,
     /// Add Gaz et al. joint friction to the plant [plant.friction].
     #[arg(long)]
     pub friction: bool,
@@ -68,12 +86,26 @@ pub struct RunArgs {
     pub json: bool,
 }
 
+/// `robust` or `paper`.
+pub fn parse_pvc_mode(s: &str) -> Result<PvcMode, String> {
+    match s {
+        "robust" => Ok(PvcMode::Robust),
+        "paper" => Ok(PvcMode::Paper),
+        other => Err(format!(
+            "unknown PVC mode \"{other}\" (use robust or paper)"
+        )),
+    }
+}
+
 /// The setup of the file and the flags.
 pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
     let mut o = a.plan.overrides()?;
     super::set_controller(&mut o, a.controller)?;
     if let Some(v) = a.pvc {
         o.set("controller.pvc", v);
+    }
+    if let Some(m) = a.pvc_mode {
+        o.set_serialized("controller.pvc_mode", &m)?;
     }
     for (key, v) in [
         ("controller.k_gamma", a.k_gamma),
@@ -116,18 +148,40 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
     if a.friction {
         o.set("plant.friction", true);
     }
-    super::build_setup(
-        a.plan.config.as_deref(),
-        o,
-        Some(a.scenario.unwrap_or(1)),
-        true,
-    )
+    let (setup, mut o): (RunSetup, _) = a.plan.build(o, Some(a.scenario.unwrap_or(1)), true)?;
+    let flags = super::load_flags(
+        "--plant-payload",
+        a.plant_payload.as_deref(),
+        a.plant_payload_mass,
+        a.plant_payload_com.as_deref(),
+        a.plant_payload_inertia.as_deref(),
+    )?;
+    if flags.is_empty() {
+        return Ok(setup);
+    }
+    let base = match setup.plant.payload {
+        Some(p) => p,
+        None => setup.payload_in_force(&nominal(&setup)?),
+    };
+    o.set_serialized("plant.payload", &flags.on(base)?)?;
+    Ok(a.plan.build(o, Some(a.scenario.unwrap_or(1)), true)?.0)
+}
+
+/// "no load" or "0.76 kg at (x, y, z) m".
+pub fn describe_load(p: Option<&PayloadDescription>) -> String {
+    match p {
+        Some(p) if p.mass > 0.0 => format!(
+            "{:.3} kg at ({:.4}, {:.4}, {:.4}) m",
+            p.mass, p.com[0], p.com[1], p.com[2]
+        ),
+        _ => "no load".into(),
+    }
 }
 
 pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
     let setup = settings(a)?;
     let (ctrl, plant, limits) = (&setup.controller, &setup.plant, &setup.run);
-    let nominal = nominal(&setup)?;
+    let nominal = setup.robot(&nominal(&setup)?)?;
     let plan = Arc::new(plan_of(&setup)?.0);
     let t0 = std::time::Instant::now();
     let o = run(&plan, &nominal, ctrl, plant, limits, !a.no_files)?;
@@ -147,6 +201,11 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
             plant.mass_scale,
             plant.length_scale,
             plan.model.length_scale
+        );
+        println!(
+            "load: controller model {}, plant {}",
+            describe_load(plan.model.payload()),
+            describe_load(plant.payload.as_ref().or(nominal.payload()))
         );
         println!(
             "T_nom = {:.4} s, T = {:.4} s, dP = {:.1}%, completed: {}",

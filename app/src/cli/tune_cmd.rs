@@ -41,10 +41,10 @@ pub fn run(a: &TuneArgs) -> Result<(), CliError> {
     if let Some(v) = a.lookahead {
         o.set("controller.lookahead_ticks", v as i64);
     }
-    let setup: RunSetup = super::build_setup(a.plan.config.as_deref(), o, Some(a.scenario), true)?;
+    let (setup, _): (RunSetup, _) = a.plan.build(o, Some(a.scenario), true)?;
     let (cfg, plant) = (&setup.controller, &setup.plant);
     let c = cfg.controller;
-    let nominal = nominal(&setup)?;
+    let nominal = setup.robot(&nominal(&setup)?)?;
     let plan = Arc::new(plan_of(&setup)?.0);
     let t0 = std::time::Instant::now();
     let scenario = Scenario::by_number(a.scenario)?;

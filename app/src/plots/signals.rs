@@ -160,7 +160,7 @@ impl SignalsFigure<'_> {
         let taus = || {
             self.records
                 .iter()
-                .flat_map(|r| joints.clone().map(move |j| r.command.tau[j]))
+                .flat_map(|r| joints.clone().map(move |j| r.command.diag.tau_law[j]))
         };
         let lims = joints
             .clone()
@@ -208,11 +208,11 @@ impl SignalsFigure<'_> {
             p.series(
                 self.records
                     .iter()
-                    .map(|r| (r.command.diag.t, r.command.tau[j])),
+                    .map(|r| (r.command.diag.t, r.command.diag.tau_law[j])),
                 JOINT_COLORS[j % JOINT_COLORS.len()],
                 2,
                 false,
-                Some(&format!("τ{} commanded", j + 1)),
+                Some(&format!("τ{} of the law", j + 1)),
             )?;
         }
         p.finish()

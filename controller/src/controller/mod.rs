@@ -1,7 +1,8 @@
 //! The TS-PVC controller: Cartesian inverse-dynamics control with nullspace control (eqs. (9)–(15),
 //! (24)–(26)), parameterised in (s, ṡ, s̈) as τ = β1 s̈ + β2 (16)–(18), with the path acceleration chosen
 //! online by path-velocity control (21)–(23). One call of [`Controller::step`] is one control tick
-//! (docs/equations.md §7). The tick allocates nothing and cannot panic on any input.
+//! (docs/equations.md §7). The tick allocates nothing and cannot panic on any input, and its torque is
+//! always inside the model's limits.
 
 mod pvc;
 mod task_space;
@@ -10,7 +11,7 @@ mod types;
 pub use task_space::TorqueMap;
 pub use types::{Command, Diagnostics, Measurement, PathState, Phase, StepStatus, TcpMeasurement};
 
-use crate::config::{ConfigError, ControllerConfig};
+use crate::config::{ConfigError, ControllerConfig, PvcMode};
 use crate::lookahead::{sddot_cap, LookaheadInput};
 use crate::model::{Data, Vector7};
 use crate::plan::Plan;
@@ -26,12 +27,17 @@ pub struct Controller {
     plan: Arc<Plan>,
     data: Data,
     k_gamma: f64,
+    observer_gain: f64,
     k_q: f64,
     d_q: f64,
     /// Controller 1's equilibrium ½(q_min + q_max).
     q0: Vector7,
     state: PathState,
     last_tau: Vector7,
+    /// The disturbance observer: the estimate d̂ of the joint torque the model does not explain, and the
+    /// joint velocity of the previous tick (None before the first).
+    disturbance: Vector7,
+    last_dq: Option<Vector7>,
 }
 
 impl Controller {
@@ -41,6 +47,7 @@ impl Controller {
         let q0 = plan.model.q_mid();
         Ok(Controller {
             k_gamma: cfg.k_gamma(),
+            observer_gain: cfg.observer_gain(),
             k_q: cfg.k_q(),
             d_q: cfg.d_q(),
             q0,
@@ -49,6 +56,8 @@ impl Controller {
             data: Data::new(),
             state: PathState::start(),
             last_tau: Vector7::zeros(),
+            disturbance: Vector7::zeros(),
+            last_dq: None,
         })
     }
 
@@ -68,6 +77,30 @@ impl Controller {
     pub fn reset(&mut self) {
         self.state = PathState::start();
         self.last_tau = Vector7::zeros();
+        self.disturbance = Vector7::zeros();
+        self.last_dq = None;
+    }
+
+    /// One step of the disturbance observer (docs/controller.md, "Disturbance observer"): the torque the
+    /// model does not explain over the last tick, d = B̂ (q̇ − q̇_prev)/Δt + n̂ − τ_prev, low-pass filtered
+    /// with the observer gain (1/s).
+    fn observe(&mut self, b: &crate::model::Matrix7, n: &Vector7, dq: &Vector7) {
+        let k = self.observer_gain;
+        if k <= 0.0 {
+            return;
+        }
+        let dt = self.cfg.dt;
+        if let Some(prev) = self.last_dq {
+            let raw = b * ((dq - prev) / dt) + n - self.last_tau;
+            let w = k * dt / (1.0 + k * dt);
+            self.disturbance += (raw - self.disturbance) * w;
+        }
+        self.last_dq = Some(*dq);
+    }
+
+    /// The observer's estimate d̂ of the joint torque the model does not explain (zeros without it).
+    pub fn disturbance(&self) -> &Vector7 {
+        &self.disturbance
     }
 
     fn invalid(m: &Measurement, use_tcp: bool) -> Option<&'static str> {
@@ -123,7 +156,7 @@ impl Controller {
         } else {
             RefOffset::NONE
         };
-        let Some((map, p_d, angle, dp)) = self.torque_map(m, s, sd, &offset) else {
+        let Some((map, p_d, angle, dp)) = self.torque_map(m, s, sd, &offset, true) else {
             return Command {
                 tau: self.last_tau,
                 status: StepStatus::Singular,
@@ -141,6 +174,10 @@ impl Controller {
         next.ticks += 1;
         // The largest s̈ the torque bounds allow this tick (PVC only), for the end rule.
         let mut upper = f64::INFINITY;
+        // Robust PVC: the bounds held s̈ below the reference this tick (γ may fall), or the reference was
+        // inside them (γ may rise).
+        let mut limited = false;
+        let mut recover = false;
         let mut sdd = match st.phase {
             Phase::Settling | Phase::Done => 0.0,
             Phase::Path if !self.cfg.pvc => {
@@ -161,6 +198,16 @@ impl Controller {
                 );
                 diag.s_ddot_min = iv.lo;
                 diag.s_ddot_max = iv.hi;
+                let robust = self.cfg.pvc_mode == PvcMode::Robust;
+                // Robust PVC: the speed ceiling. s̈ may bring ṡ up to γṡ_r, never beyond it, whatever the
+                // lower bound asks (docs/controller.md, "Robust PVC").
+                let v_ref = st.gamma * sd_r;
+                let ceiling = if robust {
+                    u_r + ((1.0 + self.cfg.speed_tolerance) * v_ref - sd).max(0.0) / dt
+                } else {
+                    f64::INFINITY
+                };
+                recover = robust && iv.lo <= u_r && u_r <= iv.hi;
                 if iv.lo <= iv.hi {
                     let mut hi = iv.hi;
                     if self.cfg.lookahead_ticks > 0 {
@@ -181,16 +228,27 @@ impl Controller {
                         };
                         if let Some(cap) = sddot_cap(&inp) {
                             diag.s_ddot_cap = cap;
+                            // The lower bound keeps its precedence over the look-ahead.
                             hi = hi.min(cap).max(iv.lo);
                         }
                     }
                     upper = iv.hi;
-                    u_r.max(iv.lo).min(hi)
+                    let v = u_r.max(iv.lo).min(hi).min(ceiling);
+                    limited = v < u_r;
+                    recover &= !limited;
+                    v
                 } else {
                     diag.feasible = false;
                     next.infeasible_ticks += 1;
-                    let v = self.infeasible_choice(&map, iv.lo, iv.hi);
+                    let v = if robust {
+                        // As near the reference as the crossed bounds allow, under the ceiling.
+                        u_r.clamp(iv.hi, iv.lo).min(ceiling)
+                    } else {
+                        self.infeasible_choice(&map, iv.lo, iv.hi)
+                    };
                     upper = v;
+                    limited = true;
+                    recover = false;
                     v
                 }
             }
@@ -204,9 +262,16 @@ impl Controller {
                 .max(floor_ref.min(upper))
                 .max((self.cfg.creep_speed - sd) / dt);
         }
-        let tau = map.beta1 * sdd + map.beta2;
+        let mut tau = map.beta1 * sdd + map.beta2;
         diag.s_ddot = sdd;
+        // The law's torque may leave the limits (an infeasible tick, or no PVC): the excess is reported, the
+        // output saturated (docs/controller.md, "Saturation").
         diag.torque_excess = lim.torque_excess(&tau);
+        diag.tau_law = tau;
+        if lim.clamp_torque(&mut tau) {
+            diag.saturated = true;
+            next.saturated_ticks += 1;
+        }
         match st.phase {
             Phase::Settling => {
                 let ve = m
@@ -224,9 +289,17 @@ impl Controller {
             }
             Phase::Path => {
                 // γ law (23), exact one-step solution with ṡ and ṡ_r frozen over the tick (docs/equations.md §4.6).
-                if self.cfg.pvc && sd_r > 1e-6 && st.gamma * sd_r >= sd {
+                // The robust mode adapts γ down only on ticks where the bounds held s̈ below the reference:
+                // a lag the feedback can close is not a reason to slow the whole path.
+                let adapt = self.cfg.pvc_mode == PvcMode::Paper || limited;
+                if self.cfg.pvc && adapt && sd_r > 1e-6 && st.gamma * sd_r >= sd {
                     let target = sd / sd_r;
                     let g = target + (st.gamma - target) * (-self.k_gamma * sd * dt).exp();
+                    next.gamma = g.clamp(self.cfg.gamma_min, 1.0);
+                }
+                // Robust PVC: γ returns towards 1 while the reference is feasible and followed.
+                if recover {
+                    let g = 1.0 - (1.0 - next.gamma) * (-self.cfg.gamma_recovery * dt).exp();
                     next.gamma = g.clamp(self.cfg.gamma_min, 1.0);
                 }
                 // Zero-order hold on s̈ (docs/equations.md §4.7).
@@ -257,6 +330,7 @@ impl Controller {
 
     /// The torque map at a state, for tests and tools (does not advance the controller).
     pub fn torque_map_at(&mut self, m: &Measurement, s: f64, s_dot: f64) -> Option<TorqueMap> {
-        self.torque_map(m, s, s_dot, &RefOffset::NONE).map(|r| r.0)
+        self.torque_map(m, s, s_dot, &RefOffset::NONE, false)
+            .map(|r| r.0)
     }
 }

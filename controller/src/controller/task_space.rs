@@ -56,10 +56,14 @@ impl Controller {
         s: f64,
         sd: f64,
         offset: &RefOffset,
+        observe: bool,
     ) -> Option<(TorqueMap, Vector3<f64>, f64, Vector3<f64>)> {
+        let (k, b, n) = tick_terms(&self.plan.model, &mut self.data, &m.q, &m.dq);
+        if observe {
+            self.observe(&b, &n, &m.dq);
+        }
         let c = &self.cfg;
         let plan = &*self.plan;
-        let (k, b, n) = tick_terms(&plan.model, &mut self.data, &m.q, &m.dq);
         let (pe, re, ve, we) = match (&m.tcp, c.measured_pose) {
             (Some(t), true) => (t.p, t.r, t.v, t.w),
             _ => (
@@ -115,7 +119,8 @@ impl Controller {
         chol_l.solve_mut(&mut r);
         let jr = jac.transpose() * r;
         let beta1 = jr.column(0) + b * g1;
-        let beta2 = jr.column(1) + b * g2 + n;
+        // The observed torque the model does not explain is compensated (0 without the observer).
+        let beta2 = jr.column(1) + b * g2 + n - self.disturbance;
         Some((TorqueMap { beta1, beta2 }, p_ref, angle, dp))
     }
 }

@@ -92,8 +92,13 @@ pub struct Diagnostics {
     pub position_error: f64,
     /// 2·atan2(‖ε‖, |η|) (rad).
     pub angle_error: f64,
-    /// Largest amount by which a commanded torque leaves its limit (N m, 0 when inside).
+    /// Largest amount by which the law's torque β1 s̈ + β2 leaves its limit (N m, 0 when inside), before
+    /// the output is saturated.
     pub torque_excess: f64,
+    /// The law's torque left a limit and the output was saturated.
+    pub saturated: bool,
+    /// The law's torque β1 s̈ + β2 before saturation (equal to [`Command::tau`] when not saturated).
+    pub tau_law: Vector7,
     /// The look-ahead's cap on s̈ (+∞ when none; [`crate::lookahead`]).
     pub s_ddot_cap: f64,
 }
@@ -117,6 +122,8 @@ impl Diagnostics {
             position_error: 0.0,
             angle_error: 0.0,
             torque_excess: 0.0,
+            saturated: false,
+            tau_law: Vector7::zeros(),
             s_ddot_cap: f64::INFINITY,
         }
     }
@@ -125,7 +132,8 @@ impl Diagnostics {
 /// One tick's output.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Command {
-    /// The commanded joint torques (not clipped; the actuator saturates).
+    /// The commanded joint torques, inside [τ_min, τ_max] of the controller's model: the law's torque,
+    /// saturated joint by joint where it leaves a limit ([`Diagnostics::saturated`]).
     pub tau: Vector7,
     pub status: StepStatus,
     pub diag: Diagnostics,
@@ -144,6 +152,9 @@ pub struct PathState {
     pub path_ticks: u64,
     /// Ticks with s̈_min > s̈_max.
     pub infeasible_ticks: u64,
+    /// Ticks whose torque was saturated.
+    #[serde(default)]
+    pub saturated_ticks: u64,
     /// Time from the clock start to s = 1, once reached (interpolated inside the last tick).
     pub t_end: Option<f64>,
     /// p_d(0) minus the first measured TCP position: the start phase blends this offset away.
@@ -161,6 +172,7 @@ impl PathState {
             ticks: 0,
             path_ticks: 0,
             infeasible_ticks: 0,
+            saturated_ticks: 0,
             t_end: None,
             start_offset: None,
         }

@@ -10,8 +10,10 @@
 //!
 //! None of them allocates: every quantity is a fixed-size nalgebra type.
 
+mod check;
 pub mod dynamics;
 pub mod kinematics;
+pub mod load;
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -23,6 +25,7 @@ pub use dynamics::{
 pub use kinematics::{
     forward_kinematics, tcp_jacobian, tcp_jdot_qdot, tcp_kinematics, Pose, TcpKinematics,
 };
+pub use load::{PayloadDescription, TcpDescription};
 
 /// Number of joints of the arm.
 pub const NJ: usize = 7;
@@ -35,6 +38,8 @@ pub type Matrix6x7 = SMatrix<f64, 6, NJ>;
 
 /// The bundled Franka Emika Panda model file.
 pub const PANDA_TOML: &str = include_str!("../../models/panda.toml");
+/// The bundled Franka Hand load file (`[payload]`, flange frame).
+pub const FRANKA_HAND_TOML: &str = include_str!("../../models/franka_hand.toml");
 
 /// An error while reading or checking a model description. The message names the file and the field.
 #[derive(Debug, thiserror::Error)]
@@ -80,6 +85,44 @@ pub struct InertiaEntries {
 }
 
 impl InertiaEntries {
+    /// No inertia (a point mass).
+    pub const ZERO: InertiaEntries = InertiaEntries {
+        xx: 0.0,
+        xy: 0.0,
+        xz: 0.0,
+        yy: 0.0,
+        yz: 0.0,
+        zz: 0.0,
+    };
+
+    /// [`InertiaEntries::ZERO`], for serde defaults.
+    pub fn zero() -> InertiaEntries {
+        InertiaEntries::ZERO
+    }
+
+    /// From `[xx, xy, xz, yy, yz, zz]`.
+    pub fn from_array(v: [f64; 6]) -> InertiaEntries {
+        let [xx, xy, xz, yy, yz, zz] = v;
+        InertiaEntries {
+            xx,
+            xy,
+            xz,
+            yy,
+            yz,
+            zz,
+        }
+    }
+
+    /// `[xx, xy, xz, yy, yz, zz]`.
+    pub fn to_array(&self) -> [f64; 6] {
+        [self.xx, self.xy, self.xz, self.yy, self.yz, self.zz]
+    }
+
+    /// Every entry × k.
+    pub fn scaled(&self, k: f64) -> InertiaEntries {
+        InertiaEntries::from_array(self.to_array().map(|v| v * k))
+    }
+
     pub fn matrix(&self) -> Matrix3<f64> {
         Matrix3::new(
             self.xx, self.xy, self.xz, self.xy, self.yy, self.yz, self.xz, self.yz, self.zz,
@@ -130,8 +173,17 @@ pub struct ModelDescription {
     pub name: String,
     /// Gravity vector in the base frame (m/s²).
     pub gravity: [f64; 3],
-    /// Offset of the tool centre point along the flange z-axis (m).
+    /// Offset of the tool centre point along the flange z-axis (m), flange orientation kept; 0 when absent.
+    /// Exclusive with `[tcp]`.
+    #[serde(default)]
     pub tcp_offset: f64,
+    /// The TCP as a full pose in the flange frame; exclusive with a nonzero `tcp_offset`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tcp: Option<TcpDescription>,
+    /// An end-effector load fixed to the flange (mass, centre of mass in the flange frame, inertia about the
+    /// centre of mass with flange axes), merged into the last link.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub payload: Option<PayloadDescription>,
     /// Fixed transform from frame 7 to the flange.
     pub flange: DhRow,
     /// The ready pose (rad, one per joint): the default IK seed at s = 0 and the default start of a plant;
@@ -237,13 +289,61 @@ impl Model {
 
     /// Checks a description and derives the model; `file` names the source in error messages.
     pub fn from_description(desc: ModelDescription, file: &str) -> Result<Model, ModelError> {
-        validate(&desc, file)?;
+        check::validate(&desc, file)?;
         Ok(Self::derive(desc, 1.0, 1.0))
     }
 
+    /// A copy carrying `payload` on the flange instead of the description's load (`None`: no load). The load
+    /// is taken as given: the model's scales are not applied to it.
+    pub fn with_payload(&self, payload: Option<PayloadDescription>) -> Result<Model, ModelError> {
+        if let Some(p) = &payload {
+            p.check().map_err(|(field, message)| ModelError::Invalid {
+                file: "<payload>".into(),
+                field,
+                message,
+            })?;
+        }
+        let mut d = self.description.clone();
+        d.payload = payload;
+        Ok(Self::derive(d, self.length_scale, self.mass_scale))
+    }
+
+    /// A copy with the TCP `offset` m along the flange z-axis (flange orientation kept), replacing the
+    /// description's TCP; not length-scaled.
+    pub fn with_tcp_offset(&self, offset: f64) -> Result<Model, ModelError> {
+        if !offset.is_finite() {
+            return Err(ModelError::Invalid {
+                file: "<tcp offset>".into(),
+                field: "tcp_offset".into(),
+                message: format!("must be finite, got {offset}"),
+            });
+        }
+        let mut d = self.description.clone();
+        d.tcp_offset = offset;
+        d.tcp = None;
+        Ok(Self::derive(d, self.length_scale, self.mass_scale))
+    }
+
+    /// The load on the flange, if any.
+    pub fn payload(&self) -> Option<&PayloadDescription> {
+        self.description.payload.as_ref()
+    }
+
+    /// The TCP's pose in the flange frame.
+    pub fn tcp_in_flange(&self) -> Pose {
+        match &self.description.tcp {
+            Some(t) => t.pose(),
+            None => Pose {
+                r: Matrix3::identity(),
+                p: Vector3::new(0.0, 0.0, self.description.tcp_offset),
+            },
+        }
+    }
+
     /// A copy with every length scaled by `length_scale` (DH `a` and `d` of every row, the flange included,
-    /// the TCP offset and every centre-of-mass offset; masses and inertias unchanged) and every mass and
-    /// inertia tensor scaled by `mass_scale`. Scales compose with those already applied.
+    /// the TCP, every centre-of-mass offset and the payload's; masses and inertias unchanged) and every mass
+    /// and inertia tensor scaled by `mass_scale` (the payload's included). Scales compose with those already
+    /// applied.
     pub fn perturbed(&self, length_scale: f64, mass_scale: f64) -> Result<Model, ModelError> {
         let bad = |field: &str, v: f64| ModelError::Invalid {
             file: "<perturbation>".into(),
@@ -258,6 +358,14 @@ impl Model {
         }
         let mut d = self.description.clone();
         d.tcp_offset *= length_scale;
+        if let Some(t) = &mut d.tcp {
+            t.position = t.position.map(|v| v * length_scale);
+        }
+        if let Some(p) = &mut d.payload {
+            p.com = p.com.map(|v| v * length_scale);
+            p.mass *= mass_scale;
+            p.inertia = p.inertia.scaled(mass_scale);
+        }
         d.flange.a *= length_scale;
         d.flange.d *= length_scale;
         for j in &mut d.joint {
@@ -286,11 +394,19 @@ impl Model {
         let rx = std::array::from_fn(|i| RotX::new(j[i].alpha));
         let origin = std::array::from_fn(|i| dh_origin(j[i].a, j[i].d, j[i].alpha));
         let theta_offset = std::array::from_fn(|i| j[i].theta_offset);
-        let links = std::array::from_fn(|i| Link {
+        let f = &desc.flange;
+        let flange = Pose {
+            r: rot_x(f.alpha) * rot_z(f.theta_offset),
+            p: dh_origin(f.a, f.d, f.alpha),
+        };
+        let mut links: [Link; NJ] = std::array::from_fn(|i| Link {
             mass: j[i].mass,
             com: Vector3::from(j[i].com),
             inertia: j[i].inertia.matrix(),
         });
+        if let Some(p) = &desc.payload {
+            links[NJ - 1] = load::merge_payload(&links[NJ - 1], &flange, p);
+        }
         // Checked positive definite by `validate`; a zero factor would only make the CRBA wrong, never panic.
         let inertia_sqrt = std::array::from_fn(|i| {
             links[i]
@@ -322,15 +438,14 @@ impl Model {
         } else {
             None
         };
-        let f = &desc.flange;
-        let flange = Pose {
-            r: rot_x(f.alpha) * rot_z(f.theta_offset),
-            p: dh_origin(f.a, f.d, f.alpha),
+        let tcp_local = match &desc.tcp {
+            Some(t) => t.pose(),
+            None => Pose {
+                r: Matrix3::identity(),
+                p: Vector3::new(0.0, 0.0, desc.tcp_offset),
+            },
         };
-        let tcp = Pose {
-            r: flange.r,
-            p: flange.p + flange.r * Vector3::new(0.0, 0.0, desc.tcp_offset),
-        };
+        let tcp = flange.compose(&tcp_local);
         Model {
             name: desc.name.clone(),
             gravity: Vector3::from(desc.gravity),
@@ -460,137 +575,4 @@ pub fn rot_z(a: f64) -> Matrix3<f64> {
 fn dh_origin(a: f64, d: f64, alpha: f64) -> Vector3<f64> {
     let (s, c) = alpha.sin_cos();
     Vector3::new(a, -s * d, c * d)
-}
-
-fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelError> {
-    let err = |field: String, message: String| ModelError::Invalid {
-        file: file.to_string(),
-        field,
-        message,
-    };
-    if desc.joint.len() != NJ {
-        return Err(err(
-            "joint".into(),
-            format!(
-                "expected {NJ} [[joint]] entries, found {}",
-                desc.joint.len()
-            ),
-        ));
-    }
-    let finite = |field: String, v: f64| {
-        if v.is_finite() {
-            Ok(())
-        } else {
-            Err(err(field, format!("must be finite, got {v}")))
-        }
-    };
-    for (k, g) in desc.gravity.iter().enumerate() {
-        finite(format!("gravity[{k}]"), *g)?;
-    }
-    finite("tcp_offset".into(), desc.tcp_offset)?;
-    for (name, v) in [
-        ("a", desc.flange.a),
-        ("d", desc.flange.d),
-        ("alpha", desc.flange.alpha),
-        ("theta_offset", desc.flange.theta_offset),
-    ] {
-        finite(format!("flange.{name}"), v)?;
-    }
-    for (i, j) in desc.joint.iter().enumerate() {
-        let at = |f: &str| {
-            format!(
-                "joint {} ({}).{f}",
-                i + 1,
-                j.name.as_deref().unwrap_or("unnamed")
-            )
-        };
-        for (name, v) in [
-            ("a", j.a),
-            ("d", j.d),
-            ("alpha", j.alpha),
-            ("theta_offset", j.theta_offset),
-            ("q_min", j.q_min),
-            ("q_max", j.q_max),
-            ("qd_max", j.qd_max),
-            ("tau_max", j.tau_max),
-            ("mass", j.mass),
-            ("com[0]", j.com[0]),
-            ("com[1]", j.com[1]),
-            ("com[2]", j.com[2]),
-        ] {
-            finite(at(name), v)?;
-        }
-        if j.q_min > j.q_max {
-            return Err(err(
-                at("q_min"),
-                format!("q_min = {} is greater than q_max = {}", j.q_min, j.q_max),
-            ));
-        }
-        if j.qd_max <= 0.0 {
-            return Err(err(
-                at("qd_max"),
-                format!("must be positive, got {}", j.qd_max),
-            ));
-        }
-        if j.tau_max <= 0.0 {
-            return Err(err(
-                at("tau_max"),
-                format!("must be positive, got {}", j.tau_max),
-            ));
-        }
-        if let Some(tmin) = j.tau_min {
-            finite(at("tau_min"), tmin)?;
-            if tmin >= j.tau_max {
-                return Err(err(
-                    at("tau_min"),
-                    format!("tau_min = {tmin} must be below tau_max = {}", j.tau_max),
-                ));
-            }
-        }
-        if j.mass <= 0.0 {
-            return Err(err(at("mass"), format!("must be positive, got {}", j.mass)));
-        }
-        let m = j.inertia.matrix();
-        if m.iter().any(|v| !v.is_finite()) {
-            return Err(err(at("inertia"), "entries must be finite".into()));
-        }
-        if m.cholesky().is_none() {
-            return Err(err(
-                at("inertia"),
-                format!(
-                    "inertia tensor is not positive definite (eigenvalues {:?})",
-                    m.symmetric_eigenvalues().as_slice()
-                ),
-            ));
-        }
-        if let Some(f) = j.friction {
-            for (name, v) in [("phi1", f.phi1), ("phi2", f.phi2), ("phi3", f.phi3)] {
-                finite(at(&format!("friction.{name}")), v)?;
-            }
-        }
-    }
-    if let Some(r) = &desc.ready {
-        if r.len() != NJ {
-            return Err(err(
-                "ready".into(),
-                format!("expected {NJ} joint angles, found {}", r.len()),
-            ));
-        }
-        for (k, v) in r.iter().enumerate() {
-            finite(format!("ready[{k}]"), *v)?;
-            let j = &desc.joint[k];
-            if *v < j.q_min || *v > j.q_max {
-                return Err(err(
-                    format!("ready[{k}]"),
-                    format!(
-                        "joint {} at {v} is outside its limits [{}, {}]",
-                        k + 1,
-                        j.q_min,
-                        j.q_max
-                    ),
-                ));
-            }
-        }
-    }
-    Ok(())
 }

@@ -112,10 +112,15 @@ impl FmuModel for ControllerFmu {
     }
 
     #[inline]
-    fn set_real(&mut self, key: Key, v: f64, _ctx: &Ctx) -> Result<(), FmuError> {
+    fn set_real(&mut self, key: Key, v: f64, ctx: &Ctx) -> Result<(), FmuError> {
         match key {
             Key::In(i) => {
                 self.inputs[i] = v;
+                Ok(())
+            }
+            _ if variables::is_payload(key) => {
+                self.params.set_payload(key, v, ctx.resources)?;
+                self.run = None;
                 Ok(())
             }
             _ => self.set(key, v),
@@ -150,6 +155,7 @@ impl FmuModel for ControllerFmu {
     fn get_boolean(&mut self, key: Key, ctx: &Ctx) -> Result<bool, FmuError> {
         match key {
             Key::Feasible => Ok(self.run(ctx)?.feasible()),
+            Key::Saturated => Ok(self.run(ctx)?.saturated()),
             _ => self.params.boolean(key, ctx.resources),
         }
     }

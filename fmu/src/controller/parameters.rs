@@ -4,7 +4,7 @@
 //! `Setup::build(file, overrides)` over the defaults, so a set value wins over the file, which wins over
 //! the default, key by key; a get shows the value in force.
 
-use super::variables::{setup_key, Key, CIRCLE};
+use super::variables::{is_payload, setup_key, Key, CIRCLE};
 use crate::error::FmuError;
 use crate::load_nominal;
 use serde::Serialize;
@@ -77,6 +77,23 @@ impl Parameters {
         self.file = Some(file);
         self.config = v.to_owned();
         Ok(Some(path))
+    }
+
+    /// `fmi2Set*` of a payload parameter: the first one set puts the load in force (the setup file's
+    /// `[model.payload]`, else the model file's `[payload]`, else none) under `model.payload`, so that each
+    /// parameter replaces only its part of that load.
+    pub fn set_payload(
+        &mut self,
+        key: Key,
+        value: f64,
+        resources: Option<&Path>,
+    ) -> Result<(), FmuError> {
+        if self.set.get("model.payload").is_none() {
+            let setup = self.setup()?;
+            let base = setup.payload_in_force(&*self.nominal(&setup, resources)?);
+            self.set.set_serialized("model.payload", &base)?;
+        }
+        self.set(key, value)
     }
 
     /// `fmi2Set*` of a parameter: an override of its setup key.
@@ -153,6 +170,14 @@ impl Parameters {
             None if key == Key::TcpOffset => Ok(Value::Float(
                 self.nominal(&setup, resources)?.description.tcp_offset,
             )),
+            // Without `[model.payload]`, the model file's load (or none).
+            None if is_payload(key) => {
+                let load = setup.payload_in_force(&*self.nominal(&setup, resources)?);
+                let doc = Value::try_from(load)?;
+                lookup(&doc, k.strip_prefix("model.payload.").unwrap_or(k))
+                    .cloned()
+                    .ok_or(FmuError::NoValue { key: k, ty: "Real" })
+            }
             None => Err(FmuError::NoValue { key: k, ty: "any" }),
         }
     }

@@ -115,6 +115,10 @@ impl Run {
         self.last.diag.feasible
     }
 
+    pub fn saturated(&self) -> bool {
+        self.last.diag.saturated
+    }
+
     /// One tick on the measurement of the inputs (no allocation unless a message is logged).
     pub fn step(
         &mut self,

@@ -3,7 +3,7 @@
 
 use crate::variables::*;
 use tspvc_controller::config::{ControllerConfig, Nullspace};
-use tspvc_controller::model::{Model, NJ};
+use tspvc_controller::model::{Model, PayloadDescription, NJ};
 use tspvc_controller::paper;
 use tspvc_controller::path::PathDescription;
 use tspvc_controller::setup::ModelSection;
@@ -26,6 +26,11 @@ pub enum Key {
     ModelLengthScale,
     ModelMassScale,
     TcpOffset,
+    /// The end-effector load of the controller's model: mass, centre of mass (flange frame), inertia
+    /// entries xx, xy, xz, yy, yz, zz about it.
+    PayloadMass,
+    PayloadCom(usize),
+    PayloadInertia(usize),
     MeasuredPose,
     LookaheadTicks,
     CircleCenter(usize),
@@ -46,6 +51,7 @@ pub enum Key {
     SDdotMax,
     SDdotCap,
     Feasible,
+    Saturated,
     Phase,
     Pd(usize),
     QuatD(usize),
@@ -84,10 +90,36 @@ pub fn setup_key(key: Key) -> Option<&'static str> {
         Key::ModelLengthScale => "model.length_scale",
         Key::ModelMassScale => "model.mass_scale",
         Key::TcpOffset => "model.tcp_offset",
+        Key::PayloadMass => "model.payload.mass",
+        Key::PayloadCom(i) => PAYLOAD_COM.get(i)?,
+        Key::PayloadInertia(i) => PAYLOAD_INERTIA.get(i)?,
         Key::CircleCenter(i) => CENTER.get(i)?,
         Key::CircleRadius => "path.radius",
         _ => return None,
     })
+}
+
+/// The setup keys of `payload_com[1..3]` and `payload_inertia[1..6]`.
+pub const PAYLOAD_COM: [&str; 3] = [
+    "model.payload.com.0",
+    "model.payload.com.1",
+    "model.payload.com.2",
+];
+pub const PAYLOAD_INERTIA: [&str; 6] = [
+    "model.payload.inertia.xx",
+    "model.payload.inertia.xy",
+    "model.payload.inertia.xz",
+    "model.payload.inertia.yy",
+    "model.payload.inertia.yz",
+    "model.payload.inertia.zz",
+];
+
+/// Whether a key is one of the payload parameters.
+pub fn is_payload(key: Key) -> bool {
+    matches!(
+        key,
+        Key::PayloadMass | Key::PayloadCom(_) | Key::PayloadInertia(_)
+    )
 }
 
 /// The circle parameters: they override the path's centre and radius, so the path must be a circle.
@@ -121,7 +153,9 @@ pub fn table() -> Vec<Variable<Key>> {
     let d = ControllerConfig::default();
     let m = ModelSection::default();
     let (center, radius) = paper_circle();
-    let tcp = Model::panda().description.tcp_offset;
+    let panda = Model::panda();
+    let tcp = panda.description.tcp_offset;
+    let load = panda.payload().copied().unwrap_or(PayloadDescription::NONE);
     let fixed_real = PARAMETER;
     let mut t = Table::new();
     t.integer(
@@ -232,6 +266,31 @@ pub fn table() -> Vec<Variable<Key>> {
         Some(tcp),
         "TCP offset along the flange z-axis before length scaling (default: the model file's)",
     )
+    .real(
+        "payload_mass",
+        Key::PayloadMass,
+        fixed_real.unit("kg"),
+        Some(load.mass),
+        "End-effector load of the controller's model: mass (default: the model file's load; a set \
+         payload parameter replaces that part of the load in force)",
+    )
+    .reals(
+        "payload_com",
+        3,
+        Key::PayloadCom,
+        fixed_real.unit("m"),
+        Some(&load.com),
+        "End-effector load: centre of mass in the flange frame",
+    )
+    .reals(
+        "payload_inertia",
+        6,
+        Key::PayloadInertia,
+        fixed_real.unit("kg.m2"),
+        Some(&load.inertia.to_array()),
+        "End-effector load: inertia tensor entries xx, xy, xz, yy, yz, zz about its centre of mass, \
+         flange axes",
+    )
     .boolean(
         "measured_pose",
         Key::MeasuredPose,
@@ -341,7 +400,7 @@ pub fn table() -> Vec<Variable<Key>> {
         Key::Tau,
         OUTPUT_DISCRETE.unit("N.m"),
         None,
-        "Commanded joint torque, held over the step",
+        "Commanded joint torque, held over the step; always inside the model's limits",
     )
     .real("s", Key::S, OUTPUT_DISCRETE, None, "Path parameter s at the step start")
     .real(
@@ -393,6 +452,13 @@ pub fn table() -> Vec<Variable<Key>> {
         None,
         "s_ddot_min <= s_ddot_max",
     )
+    .boolean(
+        "saturated",
+        Key::Saturated,
+        OUTPUT_DISCRETE,
+        None,
+        "The law's torque left a limit: tau is saturated (torque_excess says by how much)",
+    )
     .integer(
         "phase",
         Key::Phase,
@@ -421,7 +487,7 @@ pub fn table() -> Vec<Variable<Key>> {
         Key::TorqueExcess,
         OUTPUT_DISCRETE.unit("N.m"),
         None,
-        "Largest amount by which a commanded torque leaves its limit (0 inside)",
+        "Largest amount by which the law's torque left its limit before saturation (0 inside)",
     )
     .real(
         "t_end",

@@ -2,6 +2,7 @@
 //! `--config` file, then the options as overrides under the file's keys).
 
 use crate::error::NodeError;
+use crate::nodes::load::LoadArgs;
 use crate::session::CommonArgs;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -54,6 +55,8 @@ pub struct ControllerArgs {
     /// Lengths of the controller's model x this [model.length_scale; default 1.05, the paper's].
     #[arg(long)]
     pub model_length_scale: Option<f64>,
+    #[command(flatten)]
+    pub load: LoadArgs,
     /// TCP source: measured (tcp_pose + tcp_twist) or model (from q, q̇ with the controller's model)
     /// [controller.measured_pose; default measured].
     #[arg(long, value_enum)]
@@ -161,9 +164,16 @@ impl ControllerArgs {
         let scenario =
             Scenario::by_number(n).map_err(|e| NodeError::argument(format!("--scenario: {e}")))?;
         scenario.fill(file.as_ref(), &mut o, false);
-        let setup: Setup = Setup::build(file.as_ref(), &o)?;
+        let mut setup: Setup = Setup::build(file.as_ref(), &o)?;
         let nominal = files::read_model_or_panda(setup.model.file.as_deref())
             .map_err(|e| NodeError::argument(e.to_string()))?;
+        if self
+            .load
+            .flags()?
+            .set_model_load(&mut o, &setup, &nominal)?
+        {
+            setup = Setup::build(file.as_ref(), &o)?;
+        }
         let plan = Arc::new(setup.plan(&nominal)?);
         Ok(Settings { setup, plan })
     }
@@ -172,7 +182,7 @@ impl ControllerArgs {
 /// The parameters the setup gives an FMU (set where it has them by name).
 pub fn fmu_params(s: &Settings) -> Vec<(&'static str, ParamValue)> {
     let cfg = s.cfg();
-    vec![
+    let mut params = vec![
         (
             "controller",
             ParamValue::Integer(cfg.controller.number() as i64),
@@ -185,7 +195,32 @@ pub fn fmu_params(s: &Settings) -> Vec<(&'static str, ParamValue)> {
         ),
         ("measured_pose", ParamValue::Boolean(cfg.measured_pose)),
         ("dt", ParamValue::Real(cfg.dt)),
-    ]
+    ];
+    // The load of the controller's model, when the setup gives one.
+    if let Some(p) = &s.setup.model.payload {
+        const COM: [&str; 3] = ["payload_com[1]", "payload_com[2]", "payload_com[3]"];
+        const INERTIA: [&str; 6] = [
+            "payload_inertia[1]",
+            "payload_inertia[2]",
+            "payload_inertia[3]",
+            "payload_inertia[4]",
+            "payload_inertia[5]",
+            "payload_inertia[6]",
+        ];
+        params.push(("payload_mass", ParamValue::Real(p.mass)));
+        params.extend(
+            COM.iter()
+                .zip(p.com)
+                .map(|(n, v)| (*n, ParamValue::Real(v))),
+        );
+        params.extend(
+            INERTIA
+                .iter()
+                .zip(p.inertia.to_array())
+                .map(|(n, v)| (*n, ParamValue::Real(v))),
+        );
+    }
+    params
 }
 
 /// Loads `--fmu FILE` (instantiated, parameters set, initialised).

@@ -116,7 +116,7 @@ impl PathTick {
                 q: s.m.q,
                 dq: s.m.dq,
                 effort: s.effort,
-                tau_cmd: cmd.tau,
+                tau_cmd: cmd.diag.tau_law,
                 tau_sent: tau,
             });
         }

@@ -21,6 +21,7 @@ pub mod clock;
 pub mod core;
 
 use self::core::{parse_reset, Mode, PlantCore};
+use super::load::LoadArgs;
 use crate::error::NodeError;
 use crate::msgs::{TYPE_JOINT_STATE, TYPE_POSE_STAMPED, TYPE_TWIST_STAMPED};
 use crate::protocol::{cdr_encoding, json_encoding, Keys};
@@ -30,7 +31,7 @@ use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use tspvc_controller::model::Model;
+use tspvc_controller::model::{Model, PayloadDescription};
 use tspvc_controller::setup::{parse_joint_vector, NoTable, Overrides, Setup};
 use tspvc_plant_sim::plant::{Plant, PlantConfig};
 use zenoh::pubsub::Publisher;
@@ -65,6 +66,8 @@ pub struct PlantArgs {
     /// Add Gaz et al. joint friction [plant.friction].
     #[arg(long)]
     pub friction: bool,
+    #[command(flatten)]
+    pub load: LoadArgs,
     /// Start configuration, seven comma-separated angles (rad); the model's ready pose when absent.
     #[arg(long, value_name = "Q1,..,Q7", allow_hyphen_values = true)]
     pub q0: Option<String>,
@@ -322,6 +325,14 @@ pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     if a.friction {
         o.set("plant.friction", true);
     }
+    let flags = a.load.flags()?;
+    if !flags.is_empty() {
+        let base = Model::panda()
+            .payload()
+            .copied()
+            .unwrap_or(PayloadDescription::NONE);
+        o.set_serialized("plant.payload", &flags.on(base)?)?;
+    }
     Ok(Setup::<PlantConfig, NoTable>::build(None, &o)?.plant)
 }
 
@@ -352,7 +363,14 @@ pub fn run(a: &PlantArgs, stop: &AtomicBool) -> Result<PlantStatus, NodeError> {
             i + 1
         )));
     }
+    let load = cfg.payload;
     let plant = Plant::new(&nominal, cfg, q0)?;
+    // The safe command compensates the gravity of the load the robot is known to carry (checked by the
+    // plant above).
+    let nominal = match load {
+        Some(p) => nominal.with_payload(Some(p)).unwrap_or(nominal),
+        None => nominal,
+    };
     let keys = Keys::new(&a.common.robot);
     let session = session::open(&a.common, Role::Plant)?;
     let core = PlantCore::new(plant, nominal, mode, a.safe_damping);

@@ -1,0 +1,154 @@
+//! The checks of a model description: every value finite, limits ordered, masses positive, inertia tensors
+//! positive definite, the load and the TCP well formed. Each error names the file and the field.
+
+use super::{ModelDescription, ModelError, NJ};
+
+pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelError> {
+    let err = |field: String, message: String| ModelError::Invalid {
+        file: file.to_string(),
+        field,
+        message,
+    };
+    if desc.joint.len() != NJ {
+        return Err(err(
+            "joint".into(),
+            format!(
+                "expected {NJ} [[joint]] entries, found {}",
+                desc.joint.len()
+            ),
+        ));
+    }
+    let finite = |field: String, v: f64| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(err(field, format!("must be finite, got {v}")))
+        }
+    };
+    for (k, g) in desc.gravity.iter().enumerate() {
+        finite(format!("gravity[{k}]"), *g)?;
+    }
+    finite("tcp_offset".into(), desc.tcp_offset)?;
+    if let Some(t) = &desc.tcp {
+        if desc.tcp_offset != 0.0 {
+            return Err(err(
+                "tcp".into(),
+                "give the TCP either as `tcp_offset` or as a [tcp] table, not both".into(),
+            ));
+        }
+        for (k, v) in t.position.iter().enumerate() {
+            finite(format!("tcp.position[{k}]"), *v)?;
+        }
+        for (k, v) in t.rpy.iter().enumerate() {
+            finite(format!("tcp.rpy[{k}]"), *v)?;
+        }
+    }
+    if let Some(p) = &desc.payload {
+        p.check().map_err(|(field, message)| err(field, message))?;
+    }
+    for (name, v) in [
+        ("a", desc.flange.a),
+        ("d", desc.flange.d),
+        ("alpha", desc.flange.alpha),
+        ("theta_offset", desc.flange.theta_offset),
+    ] {
+        finite(format!("flange.{name}"), v)?;
+    }
+    for (i, j) in desc.joint.iter().enumerate() {
+        let at = |f: &str| {
+            format!(
+                "joint {} ({}).{f}",
+                i + 1,
+                j.name.as_deref().unwrap_or("unnamed")
+            )
+        };
+        for (name, v) in [
+            ("a", j.a),
+            ("d", j.d),
+            ("alpha", j.alpha),
+            ("theta_offset", j.theta_offset),
+            ("q_min", j.q_min),
+            ("q_max", j.q_max),
+            ("qd_max", j.qd_max),
+            ("tau_max", j.tau_max),
+            ("mass", j.mass),
+            ("com[0]", j.com[0]),
+            ("com[1]", j.com[1]),
+            ("com[2]", j.com[2]),
+        ] {
+            finite(at(name), v)?;
+        }
+        if j.q_min > j.q_max {
+            return Err(err(
+                at("q_min"),
+                format!("q_min = {} is greater than q_max = {}", j.q_min, j.q_max),
+            ));
+        }
+        if j.qd_max <= 0.0 {
+            return Err(err(
+                at("qd_max"),
+                format!("must be positive, got {}", j.qd_max),
+            ));
+        }
+        if j.tau_max <= 0.0 {
+            return Err(err(
+                at("tau_max"),
+                format!("must be positive, got {}", j.tau_max),
+            ));
+        }
+        if let Some(tmin) = j.tau_min {
+            finite(at("tau_min"), tmin)?;
+            if tmin >= j.tau_max {
+                return Err(err(
+                    at("tau_min"),
+                    format!("tau_min = {tmin} must be below tau_max = {}", j.tau_max),
+                ));
+            }
+        }
+        if j.mass <= 0.0 {
+            return Err(err(at("mass"), format!("must be positive, got {}", j.mass)));
+        }
+        let m = j.inertia.matrix();
+        if m.iter().any(|v| !v.is_finite()) {
+            return Err(err(at("inertia"), "entries must be finite".into()));
+        }
+        if m.cholesky().is_none() {
+            return Err(err(
+                at("inertia"),
+                format!(
+                    "inertia tensor is not positive definite (eigenvalues {:?})",
+                    m.symmetric_eigenvalues().as_slice()
+                ),
+            ));
+        }
+        if let Some(f) = j.friction {
+            for (name, v) in [("phi1", f.phi1), ("phi2", f.phi2), ("phi3", f.phi3)] {
+                finite(at(&format!("friction.{name}")), v)?;
+            }
+        }
+    }
+    if let Some(r) = &desc.ready {
+        if r.len() != NJ {
+            return Err(err(
+                "ready".into(),
+                format!("expected {NJ} joint angles, found {}", r.len()),
+            ));
+        }
+        for (k, v) in r.iter().enumerate() {
+            finite(format!("ready[{k}]"), *v)?;
+            let j = &desc.joint[k];
+            if *v < j.q_min || *v > j.q_max {
+                return Err(err(
+                    format!("ready[{k}]"),
+                    format!(
+                        "joint {} at {v} is outside its limits [{}, {}]",
+                        k + 1,
+                        j.q_min,
+                        j.q_max
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,190 @@
+//! The end-effector load and the TCP pose of a model file, against analytic expressions: a load changes the
+//! gravity torque by Jᵀ of its weight at its centre of mass, and the kinetic energy by that of one rigid
+//! body; the `[tcp]` table is the same frame as `tcp_offset`; the checks name the bad entry.
+
+use nalgebra::Vector3;
+use tspvc_controller::model::*;
+use tspvc_controller::testing::Rng;
+
+fn load() -> PayloadDescription {
+    PayloadDescription {
+        mass: 1.3,
+        com: [0.02, -0.03, 0.11],
+        inertia: InertiaEntries {
+            xx: 0.004,
+            xy: 0.0005,
+            xz: -0.0003,
+            yy: 0.006,
+            yz: 0.0002,
+            zz: 0.003,
+        },
+    }
+}
+
+/// The Panda with its TCP at the load's centre of mass, flange orientation kept.
+fn tcp_at(p: &[f64; 3]) -> Model {
+    let mut d = Model::panda().description.clone();
+    d.tcp_offset = 0.0;
+    d.tcp = Some(TcpDescription {
+        position: *p,
+        rpy: [0.0; 3],
+    });
+    Model::from_description(d, "test").unwrap()
+}
+
+#[test]
+fn a_load_adds_the_gravity_torque_of_its_weight_at_its_centre_of_mass() {
+    let bare = Model::panda();
+    let p = load();
+    let loaded = bare.with_payload(Some(p)).unwrap();
+    let at_com = tcp_at(&p.com);
+    let mut d = Data::new();
+    let mut rng = Rng(7);
+    for _ in 0..100 {
+        let q = rng.q(&bare);
+        let dg = gravity(&loaded, &mut d, &q) - gravity(&bare, &mut d, &q);
+        let j = tcp_jacobian(&at_com, &mut d, &q);
+        // τ_g = ∂V/∂q with V = −m gᵀ p_c: −J_vᵀ m g.
+        let expect = -(j.fixed_rows::<3>(0).transpose() * (bare.gravity * p.mass));
+        assert!((dg - expect).abs().max() < 1e-10, "{dg} vs {expect}");
+    }
+}
+
+#[test]
+fn a_load_adds_the_kinetic_energy_of_one_rigid_body() {
+    let bare = Model::panda();
+    let p = load();
+    let loaded = bare.with_payload(Some(p)).unwrap();
+    let at_com = tcp_at(&p.com);
+    let mut d = Data::new();
+    let mut rng = Rng(8);
+    for _ in 0..100 {
+        let (q, qd) = (rng.q(&bare), rng.v(2.0));
+        let de = kinetic_energy(&loaded, &mut d, &q, &qd) - kinetic_energy(&bare, &mut d, &q, &qd);
+        let k = tcp_kinematics(&at_com, &mut d, &q, &qd);
+        let v: Vector3<f64> = k.twist.fixed_rows::<3>(0).into_owned();
+        let w: Vector3<f64> = k.twist.fixed_rows::<3>(3).into_owned();
+        // Inertia about the centre of mass in base axes: R I Rᵀ with R the flange's (= this TCP's) rotation.
+        let i_base = k.pose.r * p.inertia.matrix() * k.pose.r.transpose();
+        let expect = 0.5 * p.mass * v.norm_squared() + 0.5 * w.dot(&(i_base * w));
+        assert!(
+            (de - expect).abs() < 1e-10 * (1.0 + expect),
+            "{de} vs {expect}"
+        );
+    }
+}
+
+#[test]
+fn no_load_and_a_zero_load_are_the_bare_robot() {
+    let bare = Model::panda();
+    let zero = bare.with_payload(Some(PayloadDescription::NONE)).unwrap();
+    assert_eq!(zero.links, bare.links);
+    let back = bare
+        .with_payload(Some(load()))
+        .unwrap()
+        .with_payload(None)
+        .unwrap();
+    assert_eq!(back.links, bare.links);
+}
+
+#[test]
+fn the_scales_apply_to_the_load() {
+    let loaded = Model::panda().with_payload(Some(load())).unwrap();
+    let s = loaded.perturbed(1.05, 1.1).unwrap();
+    let p = s.payload().unwrap();
+    assert!((p.mass - 1.3 * 1.1).abs() < 1e-15);
+    assert!((p.com[2] - 0.11 * 1.05).abs() < 1e-15);
+    assert!((p.inertia.yy - 0.006 * 1.1).abs() < 1e-15);
+    // with_payload takes a load as given, on the scaled robot.
+    let again = s.with_payload(Some(load())).unwrap();
+    assert_eq!(again.payload().unwrap().mass, 1.3);
+    assert_eq!(again.length_scale, 1.05);
+}
+
+#[test]
+fn the_bundled_hand_is_the_franka_hand_with_fingers() {
+    let h = PayloadDescription::franka_hand();
+    assert!((h.mass - 0.76).abs() < 1e-12);
+    // About 3 cm beyond the flange, off-axis by the hand's −45° mounting.
+    assert!((h.com[2] - 0.0311).abs() < 1e-4 && h.com[0] < 0.0 && h.com[1] > 0.0);
+    h.check().unwrap();
+    // In a model file, the same load.
+    let text = format!(
+        "{}\n{}",
+        PANDA_TOML,
+        FRANKA_HAND_TOML
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    let m = Model::from_toml_str(&text, "panda+hand").unwrap();
+    assert_eq!(m.payload(), Some(&h));
+    let direct = Model::panda().with_payload(Some(h)).unwrap();
+    assert_eq!(m.links, direct.links);
+}
+
+#[test]
+fn a_tcp_table_is_the_frame_tcp_offset_gives() {
+    let a = Model::panda();
+    let b = tcp_at(&[0.0, 0.0, 0.1034]);
+    let mut d = Data::new();
+    let mut rng = Rng(9);
+    for _ in 0..20 {
+        let q = rng.q(&a);
+        let (pa, pb) = (
+            forward_kinematics(&a, &mut d, &q),
+            forward_kinematics(&b, &mut d, &q),
+        );
+        assert!((pa.p - pb.p).norm() < 1e-15 && (pa.r - pb.r).abs().max() < 1e-15);
+    }
+    // rpy turns the TCP frame: yaw −π/4 turns x toward −y of the flange.
+    let mut desc = a.description.clone();
+    desc.tcp_offset = 0.0;
+    desc.tcp = Some(TcpDescription {
+        position: [0.0, 0.0, 0.1034],
+        rpy: [0.0, 0.0, -std::f64::consts::FRAC_PI_4],
+    });
+    let c = Model::from_description(desc, "t").unwrap();
+    let r = c.tcp_in_flange().r;
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    assert!((r[(0, 0)] - h).abs() < 1e-15 && (r[(1, 0)] + h).abs() < 1e-15);
+}
+
+#[test]
+fn bad_loads_and_tcps_are_errors_naming_the_entry() {
+    let msg = |text: String| {
+        Model::from_toml_str(&text, "m.toml")
+            .unwrap_err()
+            .to_string()
+    };
+    let with = |extra: &str| format!("{PANDA_TOML}\n{extra}\n");
+    let e = msg(with("[payload]\nmass = -1.0\n"));
+    assert!(e.contains("m.toml") && e.contains("payload.mass"), "{e}");
+    let e = msg(with(
+        "[payload]\nmass = 1.0\ninertia = { xx = 0.01, xy = 0.0, xz = 0.0, yy = 0.01, yz = 0.0, zz = -0.01 }\n",
+    ));
+    assert!(
+        e.contains("payload.inertia") && e.contains("semi-definite"),
+        "{e}"
+    );
+    let e = msg(with(
+        "[payload]\nmass = 1.0\ninertia = { xx = 0.001, xy = 0.0, xz = 0.0, yy = 0.001, yz = 0.0, zz = 0.01 }\n",
+    ));
+    assert!(e.contains("triangle"), "{e}");
+    let e = msg(with("[payload]\nmass = 1.0\ncom = [0.0, 0.0]\n"));
+    assert!(e.contains("com"), "{e}");
+    // Both TCP forms at once.
+    let e = msg(with("[tcp]\nposition = [0.0, 0.0, 0.2]\n"));
+    assert!(e.contains("tcp") && e.contains("not both"), "{e}");
+    let e = PayloadDescription::from_toml_str("[payload]\nmas = 1.0\n", "p.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("p.toml") && e.contains("mas"), "{e}");
+    assert!(Model::panda()
+        .with_payload(Some(PayloadDescription {
+            mass: f64::NAN,
+            ..load()
+        }))
+        .is_err());
+}
