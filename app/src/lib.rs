@@ -5,5 +5,6 @@ pub mod artifacts;
 pub mod cli;
 pub mod plots;
 pub mod report;
+pub mod robustness;
 pub mod study;
 pub mod timing;

@@ -26,6 +26,9 @@ enum Command {
     Run(Box<cli::run_cmd::RunArgs>),
     /// The paper's tuning of k_gamma for one controller and scenario.
     Tune(cli::tune_cmd::TuneArgs),
+    /// A sweep of model errors, plant masses, end-effector loads and friction for Controllers 2 and 3 with
+    /// the paper's PVC and the robust one.
+    Robustness(cli::robustness_cmd::RobustnessArgs),
 }
 
 /// The error and its causes on one line, leaving out a cause whose text the message already holds.
@@ -60,6 +63,7 @@ fn main() -> std::process::ExitCode {
         Command::Study(a) => cli::study_cmd::run(a),
         Command::Run(a) => cli::run_cmd::run_cmd(a),
         Command::Tune(a) => cli::tune_cmd::run(a),
+        Command::Robustness(a) => cli::robustness_cmd::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -7,6 +7,7 @@
 
 pub mod model_cmd;
 pub mod plan_cmd;
+pub mod robustness_cmd;
 pub mod run_cmd;
 pub mod study_cmd;
 pub mod tune_cmd;

@@ -2,15 +2,18 @@
 //! ([`FIGURE_SIZE`] pixels; fonts from the system through fontconfig, DejaVu Sans on our machines).
 //!
 //! * [`path_figure`] (Figure 1): TCP paths in the x–y plane (mm, equal aspect) against the reference.
+//! * [`robustness_figures`]: heat maps of the robustness sweep (pass/fail and RMSE per case).
 //! * [`signals_figure`] (Figures 2 and 3): s̈ with its PVC bounds, ṡ with the nominal ṡ_r, and the commanded
 //!   torques against their limits, over path time.
 //!
 //! The output directory must exist: a missing one is a [`PlotError::MissingDirectory`] naming it (the
 //! figures are never written to a place the caller did not create).
 
+mod heatmap;
 mod path;
 mod signals;
 
+pub use heatmap::{robustness_figures, HeatMetric};
 pub use path::path_figure;
 pub use signals::signals_figure;
 
@@ -99,11 +102,19 @@ pub(super) trait Figure {
 }
 
 pub(super) fn render_figure<T: Figure>(base: &Path, fig: &T) -> Result<Vec<PathBuf>, PlotError> {
+    render_figure_sized(base, fig, FIGURE_SIZE)
+}
+
+pub(super) fn render_figure_sized<T: Figure>(
+    base: &Path,
+    fig: &T,
+    size: (u32, u32),
+) -> Result<Vec<PathBuf>, PlotError> {
     let svg = with_suffix(base, ".svg");
     let png = with_suffix(base, ".png");
     check_dir(&svg)?;
     {
-        let root = SVGBackend::new(&svg, FIGURE_SIZE).into_drawing_area();
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
         fig.draw(&root)
             .and_then(|()| root.present().map_err(err))
             .map_err(|message| PlotError::Draw {
@@ -112,7 +123,7 @@ pub(super) fn render_figure<T: Figure>(base: &Path, fig: &T) -> Result<Vec<PathB
             })?;
     }
     {
-        let root = BitMapBackend::new(&png, FIGURE_SIZE).into_drawing_area();
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
         fig.draw(&root)
             .and_then(|()| root.present().map_err(err))
             .map_err(|message| PlotError::Draw {

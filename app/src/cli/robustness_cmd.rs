@@ -1,0 +1,73 @@
+//! `tspvc robustness`: the sweep of [`crate::robustness`], its JSON, report and heat maps.
+
+use crate::plots::robustness_figures;
+use crate::robustness::{markdown, run_sweep, summary_table, SweepOptions};
+use anyhow::Context;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct RobustnessArgs {
+    /// Output folder for robustness.json, report.md and the heat maps.
+    #[arg(long, default_value = "robustness-out")]
+    pub out: PathBuf,
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Skip the heat maps.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No progress on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(a: &RobustnessArgs) -> Result<(), super::CliError> {
+    let threads = a
+        .threads
+        .unwrap_or_else(tspvc_plant_sim::parallel::default_threads);
+    if threads == 0 {
+        return Err(super::usage("--threads: must be at least 1, got 0"));
+    }
+    let opts = SweepOptions {
+        threads,
+        progress: !a.quiet,
+        ..SweepOptions::default()
+    };
+    let j = run_sweep(&opts).map_err(anyhow::Error::from)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("creating the output folder {}", a.out.display()))?;
+    let json_path = a.out.join("robustness.json");
+    let text = serde_json::to_string_pretty(&j).context("serialising robustness.json")?;
+    std::fs::write(&json_path, text).with_context(|| format!("writing {}", json_path.display()))?;
+    let mut figures = Vec::new();
+    if !a.no_plots {
+        for p in robustness_figures(&j, &a.out)? {
+            if let Some(name) = p.file_name() {
+                figures.push(name.to_string_lossy().into_owned());
+            }
+        }
+    }
+    let report = a.out.join("report.md");
+    std::fs::write(&report, markdown(&j, &figures))
+        .with_context(|| format!("writing {}", report.display()))?;
+    print!("{}", summary_table(&j));
+    let robust_fail = j
+        .rows
+        .iter()
+        .filter(|r| r.pvc_mode == tspvc_controller::config::PvcMode::Robust && !r.passes)
+        .count();
+    println!(
+        "\n{} runs in {:.1} s on {} threads; robust-PVC runs that fail a criterion: {robust_fail}",
+        j.rows.len(),
+        j.wall_time,
+        j.threads
+    );
+    println!(
+        "wrote {}, {} and {} figure files",
+        json_path.display(),
+        report.display(),
+        figures.len()
+    );
+    Ok(())
+}

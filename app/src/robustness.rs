@@ -1,0 +1,581 @@
+//! `tspvc robustness`: a sweep of closed-loop runs over the errors a real arm has (model lengths, plant
+//! masses, an end-effector load the model knows or not, friction), for Controllers 2 and 3, the paper's PVC
+//! and the robust one, and two values of k_γ. Every run is checked against the acceptance criteria of the
+//! robust PVC (docs/robustness.md).
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
+use tspvc_controller::model::{Model, PayloadDescription};
+use tspvc_controller::paper::{self, SCENARIOS};
+use tspvc_controller::plan::{Plan, PlanConfig, PlanError};
+use tspvc_plant_sim::parallel::parallel_map;
+use tspvc_plant_sim::plant::PlantConfig;
+use tspvc_plant_sim::run::{run, RunError, RunLimits};
+
+/// The controller model's length scales of the sweep.
+pub const LENGTH_SCALES: [f64; 3] = [0.95, 1.0, 1.05];
+/// The plant's mass scales of the sweep.
+pub const MASS_SCALES: [f64; 4] = [0.9, 1.0, 1.1, 1.2];
+/// The load masses of the sweep (kg), a point mass 0.1 m beyond the flange on its z axis.
+pub const LOAD_MASSES: [f64; 2] = [0.5, 1.0];
+/// Where the load's centre of mass lies (flange frame, m).
+pub const LOAD_COM: [f64; 3] = [0.0, 0.0, 0.1];
+
+/// The end-effector load of a run: none, or one the plant carries that the controller's model has
+/// (modelled) or has not (unmodelled).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LoadCase {
+    /// kg; 0 for none.
+    pub mass: f64,
+    pub modelled: bool,
+}
+
+impl LoadCase {
+    pub fn all() -> Vec<LoadCase> {
+        let mut v = vec![LoadCase {
+            mass: 0.0,
+            modelled: true,
+        }];
+        for m in LOAD_MASSES {
+            for modelled in [true, false] {
+                v.push(LoadCase { mass: m, modelled });
+            }
+        }
+        v
+    }
+
+    pub fn payload(&self) -> Option<PayloadDescription> {
+        (self.mass > 0.0)
+            .then(|| PayloadDescription::NONE.with_parts(Some(self.mass), Some(LOAD_COM), None))
+    }
+
+    /// A short label: "none", "0.5 kg", "0.5 kg unmodelled".
+    pub fn label(&self) -> String {
+        match (self.mass > 0.0, self.modelled) {
+            (false, _) => "none".into(),
+            (true, true) => format!("{} kg", self.mass),
+            (true, false) => format!("{} kg unmod.", self.mass),
+        }
+    }
+}
+
+/// Which k_γ a run uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KGammaCase {
+    /// The paper's value for the controller (Table I).
+    Paper,
+    /// k_γ = 0: γ does not adapt to lag.
+    Zero,
+}
+
+impl KGammaCase {
+    pub fn value(&self, c: Nullspace) -> f64 {
+        match self {
+            KGammaCase::Paper => SCENARIOS[0].k_gamma(c),
+            KGammaCase::Zero => 0.0,
+        }
+    }
+}
+
+/// One run of the sweep: its case and its numbers.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepRow {
+    pub controller: u8,
+    pub pvc_mode: PvcMode,
+    pub k_gamma_case: KGammaCase,
+    pub k_gamma: f64,
+    pub length_scale: f64,
+    pub mass_scale: f64,
+    pub load: LoadCase,
+    pub friction: bool,
+    pub completed: bool,
+    /// Ticks on which the law asked for a torque beyond a limit (the output was saturated).
+    pub law_beyond_limits_ticks: u64,
+    /// Plant steps that received a torque beyond a limit from the controller (must be 0).
+    pub output_beyond_limits_steps: u64,
+    pub infeasible_ticks: u64,
+    pub rmse_pos_mm: f64,
+    pub emax_pos_mm: f64,
+    #[serde(rename = "dP")]
+    pub dp: f64,
+    pub min_gamma: f64,
+    /// The acceptance criteria (robust PVC only; always computed): completed, no output beyond a limit,
+    /// RMSE ≤ 5 mm (≤ 10 mm with an unmodelled load), e_max ≤ 20 mm, ΔP ≤ 40 %.
+    pub passes: bool,
+    /// Why not, when it does not pass.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub failed: Vec<String>,
+}
+
+/// RMSE bound with no load or a modelled one (mm).
+pub const RMSE_MODELLED_MM: f64 = 5.0;
+/// RMSE bound with an unmodelled load (mm).
+pub const RMSE_UNMODELLED_MM: f64 = 10.0;
+/// e_max bound (mm).
+pub const EMAX_MM: f64 = 20.0;
+/// ΔP bound.
+pub const DP_MAX: f64 = 0.40;
+
+impl SweepRow {
+    fn judge(&mut self) {
+        let mut f = Vec::new();
+        if !self.completed {
+            f.push("did not complete".to_string());
+        }
+        if self.output_beyond_limits_steps > 0 {
+            f.push(format!(
+                "{} output torques beyond a limit",
+                self.output_beyond_limits_steps
+            ));
+        }
+        let rmse_max = if self.load.mass > 0.0 && !self.load.modelled {
+            RMSE_UNMODELLED_MM
+        } else {
+            RMSE_MODELLED_MM
+        };
+        if !(self.rmse_pos_mm <= rmse_max) {
+            f.push(format!("RMSE {:.2} mm > {rmse_max} mm", self.rmse_pos_mm));
+        }
+        if !(self.emax_pos_mm <= EMAX_MM) {
+            f.push(format!("e_max {:.2} mm > {EMAX_MM} mm", self.emax_pos_mm));
+        }
+        if !(self.dp <= DP_MAX) {
+            f.push(format!(
+                "dP {:.1}% > {:.0}%",
+                self.dp * 100.0,
+                DP_MAX * 100.0
+            ));
+        }
+        self.passes = f.is_empty();
+        self.failed = f;
+    }
+}
+
+/// One (PVC law, controller, k_γ) group of the sweep, summarised.
+#[derive(Clone, Debug, Serialize)]
+pub struct GroupSummary {
+    pub controller: u8,
+    pub pvc_mode: PvcMode,
+    pub k_gamma_case: KGammaCase,
+    pub runs: usize,
+    pub completed: usize,
+    pub passed: usize,
+    pub with_law_beyond_limits: usize,
+    pub output_beyond_limits_steps: u64,
+    pub worst_rmse_mm: f64,
+    pub worst_emax_mm: f64,
+    #[serde(rename = "worst_dP")]
+    pub worst_dp: f64,
+}
+
+/// `robustness.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepJson {
+    pub length_scales: Vec<f64>,
+    pub mass_scales: Vec<f64>,
+    pub loads: Vec<LoadCase>,
+    pub load_com: [f64; 3],
+    pub summary: Vec<GroupSummary>,
+    pub rows: Vec<SweepRow>,
+    pub threads: usize,
+    /// Wall time of the whole sweep (s).
+    pub wall_time: f64,
+}
+
+/// Options of the sweep.
+#[derive(Clone, Debug)]
+pub struct SweepOptions {
+    pub threads: usize,
+    pub progress: bool,
+    pub plan: PlanConfig,
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        SweepOptions {
+            threads: tspvc_plant_sim::parallel::default_threads(),
+            progress: true,
+            plan: PlanConfig::default(),
+        }
+    }
+}
+
+/// A sweep failure.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    #[error("robustness sweep: planning on the model with lengths x {length_scale} and load {load}: {source}")]
+    Plan {
+        length_scale: f64,
+        load: String,
+        #[source]
+        source: PlanError,
+    },
+    #[error("robustness sweep: run {case}: {source}")]
+    Run {
+        case: String,
+        #[source]
+        source: RunError,
+    },
+}
+
+#[derive(Clone, Copy)]
+struct Job {
+    controller: Nullspace,
+    mode: PvcMode,
+    kg: KGammaCase,
+    length: usize,
+    mass: f64,
+    load: LoadCase,
+    friction: bool,
+}
+
+fn plan_key(length: usize, load: &LoadCase) -> (usize, u64) {
+    (
+        length,
+        if load.modelled {
+            load.mass.to_bits()
+        } else {
+            0
+        },
+    )
+}
+
+/// Runs the whole sweep.
+pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
+    let t0 = Instant::now();
+    let nominal = Model::panda();
+    let loads = LoadCase::all();
+    // One plan per controller model: lengths × the modelled loads.
+    let mut keys: Vec<(usize, LoadCase)> = Vec::new();
+    for li in 0..LENGTH_SCALES.len() {
+        for l in &loads {
+            if l.modelled
+                && !keys
+                    .iter()
+                    .any(|(k, m)| *k == li && plan_key(li, m) == plan_key(li, l))
+            {
+                keys.push((li, *l));
+            }
+        }
+    }
+    let plans = parallel_map(&keys, opts.threads, |(li, load)| {
+        let err = |source: PlanError| SweepError::Plan {
+            length_scale: LENGTH_SCALES[*li],
+            load: load.label(),
+            source,
+        };
+        let model = nominal
+            .with_payload(load.payload())
+            .and_then(|m| m.perturbed(LENGTH_SCALES[*li], 1.0))
+            .map_err(|e| err(PlanError::from(e)))?;
+        Plan::new(model, paper::circle(), opts.plan.clone())
+            .map(Arc::new)
+            .map_err(err)
+    });
+    let mut by_key = BTreeMap::new();
+    for ((li, load), p) in keys.iter().zip(plans) {
+        by_key.insert(plan_key(*li, load), p?);
+    }
+    let mut jobs = Vec::new();
+    for mode in [PvcMode::Paper, PvcMode::Robust] {
+        for controller in [Nullspace::Damping, Nullspace::JointPath] {
+            for kg in [KGammaCase::Paper, KGammaCase::Zero] {
+                for length in 0..LENGTH_SCALES.len() {
+                    for mass in MASS_SCALES {
+                        for load in &loads {
+                            for friction in [false, true] {
+                                jobs.push(Job {
+                                    controller,
+                                    mode,
+                                    kg,
+                                    length,
+                                    mass,
+                                    load: *load,
+                                    friction,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let total = jobs.len();
+    if opts.progress {
+        eprintln!(
+            "robustness sweep: {} plans, {total} closed-loop runs on {} threads ...",
+            keys.len(),
+            opts.threads
+        );
+    }
+    let done = AtomicUsize::new(0);
+    let step = (total / 10).max(1);
+    let rows = parallel_map(&jobs, opts.threads, |j| {
+        let plan = &by_key[&plan_key(j.length, &j.load)];
+        let k_gamma = j.kg.value(j.controller);
+        let cfg = ControllerConfig {
+            pvc_mode: j.mode,
+            ..paper::controller_config(j.controller, true, Some(k_gamma))
+        };
+        let plant = PlantConfig {
+            mass_scale: j.mass,
+            friction: j.friction,
+            payload: j.load.payload(),
+            ..PlantConfig::default()
+        };
+        let r = run(plan, &nominal, &cfg, &plant, &RunLimits::default(), false);
+        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+        if opts.progress && (n % step == 0 || n == total) {
+            eprintln!("  {n}/{total} runs");
+        }
+        let o = r.map_err(|source| SweepError::Run {
+            case: describe(j),
+            source,
+        })?;
+        let m = &o.metrics;
+        let mut row = SweepRow {
+            controller: j.controller.number(),
+            pvc_mode: j.mode,
+            k_gamma_case: j.kg,
+            k_gamma,
+            length_scale: LENGTH_SCALES[j.length],
+            mass_scale: j.mass,
+            load: j.load,
+            friction: j.friction,
+            completed: m.completed,
+            law_beyond_limits_ticks: m.torque_violation_ticks,
+            output_beyond_limits_steps: o.counters.saturated_steps,
+            infeasible_ticks: m.infeasible_ticks,
+            rmse_pos_mm: m.rmse_pos_mm,
+            emax_pos_mm: m.emax_pos_mm,
+            dp: m.dp,
+            min_gamma: m.min_gamma,
+            passes: false,
+            failed: Vec::new(),
+        };
+        row.judge();
+        Ok(row)
+    });
+    let rows = rows.into_iter().collect::<Result<Vec<_>, SweepError>>()?;
+    Ok(SweepJson {
+        length_scales: LENGTH_SCALES.to_vec(),
+        mass_scales: MASS_SCALES.to_vec(),
+        loads,
+        load_com: LOAD_COM,
+        summary: summarise(&rows),
+        rows,
+        threads: opts.threads,
+        wall_time: t0.elapsed().as_secs_f64(),
+    })
+}
+
+fn describe(j: &Job) -> String {
+    format!(
+        "{} + {:?} PVC, k_gamma {:?}, lengths x {}, masses x {}, load {}, friction {}",
+        j.controller,
+        j.mode,
+        j.kg,
+        LENGTH_SCALES[j.length],
+        j.mass,
+        j.load.label(),
+        if j.friction { "on" } else { "off" }
+    )
+}
+
+/// The groups of the sweep, in the order of the rows.
+pub fn summarise(rows: &[SweepRow]) -> Vec<GroupSummary> {
+    let mut out: Vec<GroupSummary> = Vec::new();
+    for r in rows {
+        let g = match out.iter_mut().find(|g| {
+            g.controller == r.controller
+                && g.pvc_mode == r.pvc_mode
+                && g.k_gamma_case == r.k_gamma_case
+        }) {
+            Some(g) => g,
+            None => {
+                out.push(GroupSummary {
+                    controller: r.controller,
+                    pvc_mode: r.pvc_mode,
+                    k_gamma_case: r.k_gamma_case,
+                    runs: 0,
+                    completed: 0,
+                    passed: 0,
+                    with_law_beyond_limits: 0,
+                    output_beyond_limits_steps: 0,
+                    worst_rmse_mm: 0.0,
+                    worst_emax_mm: 0.0,
+                    worst_dp: f64::NEG_INFINITY,
+                });
+                out.last_mut().expect("just pushed")
+            }
+        };
+        g.runs += 1;
+        g.completed += r.completed as usize;
+        g.passed += r.passes as usize;
+        g.with_law_beyond_limits += (r.law_beyond_limits_ticks > 0) as usize;
+        g.output_beyond_limits_steps += r.output_beyond_limits_steps;
+        // NaN (a run that left the path numerically) counts as the worst.
+        let worst = |a: f64, b: f64| if b.is_nan() || b > a { b } else { a };
+        g.worst_rmse_mm = worst(g.worst_rmse_mm, r.rmse_pos_mm);
+        g.worst_emax_mm = worst(g.worst_emax_mm, r.emax_pos_mm);
+        g.worst_dp = worst(g.worst_dp, r.dp);
+    }
+    out
+}
+
+fn mode_name(m: PvcMode) -> &'static str {
+    match m {
+        PvcMode::Paper => "paper",
+        PvcMode::Robust => "robust",
+    }
+}
+
+fn kg_name(k: KGammaCase, c: u8) -> String {
+    match k {
+        KGammaCase::Paper => format!(
+            "paper ({})",
+            SCENARIOS[0].k_gamma(Nullspace::ALL[(c as usize).clamp(1, 3) - 1])
+        ),
+        KGammaCase::Zero => "0".into(),
+    }
+}
+
+/// The summary table (Markdown).
+pub fn summary_table(j: &SweepJson) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| PVC | controller | k_γ | runs | completed | pass | law beyond limits (runs) | output beyond limits (steps) | worst RMSE [mm] | worst e_max [mm] | worst ΔP |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for g in &j.summary {
+        let _ = writeln!(
+            s,
+            "| {} | C{} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.1}% |",
+            mode_name(g.pvc_mode),
+            g.controller,
+            kg_name(g.k_gamma_case, g.controller),
+            g.runs,
+            g.completed,
+            g.passed,
+            g.with_law_beyond_limits,
+            g.output_beyond_limits_steps,
+            g.worst_rmse_mm,
+            g.worst_emax_mm,
+            g.worst_dp * 100.0
+        );
+    }
+    s
+}
+
+/// `report.md`: the criteria, the summary, the failing robust runs and the heat maps.
+pub fn markdown(j: &SweepJson, figures: &[String]) -> String {
+    use std::fmt::Write;
+    let mut s = String::from("# Robustness sweep\n\n");
+    let _ = writeln!(
+        s,
+        "The paper's circle, planned on the controller's model (lengths × {:?}, with the load when it is \
+         modelled), run against the simulated Panda (masses × {:?}; a point load of {:?} kg at {:?} m in the \
+         flange frame, known to the model or not; friction off/on), for Controllers 2 and 3, the paper's PVC and \
+         the robust one, k_γ of the paper and 0. {} runs in {:.1} s on {} threads.\n",
+        j.length_scales,
+        j.mass_scales,
+        LOAD_MASSES,
+        j.load_com,
+        j.rows.len(),
+        j.wall_time,
+        j.threads
+    );
+    let _ = writeln!(
+        s,
+        "A run passes when it completes, no torque beyond a limit reaches the plant, RMSE ≤ {RMSE_MODELLED_MM} mm \
+         (≤ {RMSE_UNMODELLED_MM} mm with an unmodelled load), e_max ≤ {EMAX_MM} mm and ΔP ≤ {:.0} %. \
+         \"Law beyond limits\" counts the runs with at least one tick on which the law asked for more than a \
+         limit (the output was saturated).\n",
+        DP_MAX * 100.0
+    );
+    s.push_str(&summary_table(j));
+    let fails: Vec<&SweepRow> = j
+        .rows
+        .iter()
+        .filter(|r| r.pvc_mode == PvcMode::Robust && !r.passes)
+        .collect();
+    let _ = writeln!(
+        s,
+        "\n## Robust-PVC runs that do not pass ({})\n",
+        fails.len()
+    );
+    if !fails.is_empty() {
+        let _ = writeln!(
+            s,
+            "| controller | k_γ | lengths | masses | load | friction | why |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        for r in fails {
+            let _ = writeln!(
+                s,
+                "| C{} | {} | {} | {} | {} | {} | {} |",
+                r.controller,
+                r.k_gamma,
+                r.length_scale,
+                r.mass_scale,
+                r.load.label(),
+                if r.friction { "on" } else { "off" },
+                r.failed.join("; ")
+            );
+        }
+    }
+    if !figures.is_empty() {
+        s.push_str("\n## Heat maps\n\n");
+        for f in figures.iter().filter(|f| f.ends_with(".png")) {
+            let _ = writeln!(s, "![{f}]({f})\n");
+        }
+    }
+    s
+}
+
+/// The cell of a row in the heat maps: (column, row) with columns load × friction and rows lengths × masses.
+pub fn cell_of(j: &SweepJson, r: &SweepRow) -> (usize, usize) {
+    let li = j.loads.iter().position(|l| *l == r.load).unwrap_or(0);
+    let col = li * 2 + r.friction as usize;
+    let lr = j
+        .length_scales
+        .iter()
+        .position(|&v| v == r.length_scale)
+        .unwrap_or(0);
+    let mr = j
+        .mass_scales
+        .iter()
+        .position(|&v| v == r.mass_scale)
+        .unwrap_or(0);
+    (col, lr * j.mass_scales.len() + mr)
+}
+
+/// The panels of the heat maps, in drawing order: (PVC law, controller, k_γ case).
+pub fn panels() -> Vec<(PvcMode, u8, KGammaCase)> {
+    let mut v = Vec::new();
+    for mode in [PvcMode::Paper, PvcMode::Robust] {
+        for c in [2u8, 3] {
+            for k in [KGammaCase::Paper, KGammaCase::Zero] {
+                v.push((mode, c, k));
+            }
+        }
+    }
+    v
+}
+
+/// The panel title.
+pub fn panel_title(p: &(PvcMode, u8, KGammaCase)) -> String {
+    format!(
+        "{} PVC, C{}, k_γ {}",
+        mode_name(p.0),
+        p.1,
+        kg_name(p.2, p.1)
+    )
+}
