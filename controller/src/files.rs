@@ -23,7 +23,7 @@ pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
 pub fn read_payload(path: impl AsRef<Path>) -> Result<PayloadDescription, ModelError> {
     let path = path.as_ref();
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::LoadIo {
         file: file.clone(),
         source,
     })?;

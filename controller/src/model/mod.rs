@@ -50,6 +50,12 @@ pub enum ModelError {
         #[source]
         source: std::io::Error,
     },
+    #[error("cannot read load file {file}")]
+    LoadIo {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
     #[error("model file {file}: {message}")]
     Parse { file: String, message: String },
     #[error("model file {file}: {field}: {message}")]
