@@ -114,6 +114,12 @@ pub enum FmuError {
         max: i64,
         got: i64,
     },
+    #[error("{name} must be one of {choices}, got \"{got}\"")]
+    UnknownChoice {
+        name: &'static str,
+        choices: &'static str,
+        got: String,
+    },
     #[error("{name} must be positive, got {got}")]
     NotPositive { name: &'static str, got: f64 },
     #[error(

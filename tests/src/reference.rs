@@ -1,8 +1,10 @@
 //! The in-process reference of the FMU co-simulation, and loops that step the FMUs against each other and
 //! against the libraries.
 //!
-//! The reference is the study's Controller 3 + PVC run of scenario 1, made by `tspvc_plant_sim::run::run`
-//! itself: `paper::controller_config(Nullspace::JointPath, true, Some(paper::k_gamma(..)))` on the plan
+//! The reference is the study's Controller 3 + PVC run of scenario 1 with the robust PVC (the default of
+//! the library and of the FMU), made by `tspvc_plant_sim::run::run` itself:
+//! `paper::controller_config(Nullspace::JointPath, true, Some(paper::k_gamma(..)))` with
+//! `pvc_mode = Robust` on the plan
 //! `paper::plan(&Model::panda(), PlanConfig::default())` (the paper's circle on the Panda with lengths ×
 //! 1.05), against `PlantConfig::default()`, from rest at `plan.q_start()`; each tick `m = plant.measure();
 //! cmd = controller.step(&m); plant.step(&cmd.tau)`, until 100 ticks after s = 1. The FMUs with their
@@ -10,7 +12,7 @@
 
 use crate::host::{Fmu, HostFmu, Instance, OK};
 use std::sync::Arc;
-use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::controller::{Controller, Measurement, TcpMeasurement};
 use tspvc_controller::geometry;
 use tspvc_controller::model::{Model, Vector7, NJ};
@@ -29,7 +31,7 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// The study's C3 + PVC run of scenario 1.
+    /// The study's C3 + PVC run of scenario 1, robust PVC.
     pub fn study_c3_pvc_s1() -> Scenario {
         let nominal = Model::panda();
         let plan = paper::plan(&nominal, PlanConfig::default()).expect("the paper's circle plans");
@@ -37,7 +39,10 @@ impl Scenario {
         Scenario {
             nominal,
             plan: Arc::new(plan),
-            ctrl: paper::controller_config(c3, true, Some(paper::k_gamma(c3, false))),
+            ctrl: ControllerConfig {
+                pvc_mode: PvcMode::Robust,
+                ..paper::controller_config(c3, true, Some(paper::k_gamma(c3, false)))
+            },
             plant: PlantConfig::default(),
             limits: RunLimits::default(),
         }

@@ -291,3 +291,92 @@ fn the_plant_takes_any_step_size() {
     let ta = a.reals("tau_applied", NJ);
     assert_eq!((ta[0], ta[6]), (87.0, -12.0));
 }
+
+/// Controller FMU with `set` against the plant FMU carrying `load` (mass, centre of mass) until s = 1: the
+/// number of ticks with `saturated`, after checking every `tau` against the Panda's limits.
+fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], load: (f64, [f64; 3])) -> usize {
+    let (f, pf) = (load_fmu_pair().0, load_fmu_pair().1);
+    let c = init_controller_with(&f, "c", set);
+    let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
+    let p = pf.instantiate("p", false);
+    assert_eq!(p.setup(0.0, None), OK);
+    assert_eq!(p.set_real(&pf.vrs("q0", NJ), &q0), OK);
+    assert_eq!(p.set("payload_mass", &load.0.to_string()), OK);
+    assert_eq!(p.set_real(&pf.vrs("payload_com", 3), &load.1), OK);
+    assert_eq!(p.enter_init(), OK);
+    assert_eq!(p.exit_init(), OK, "{:?}", p.last_error());
+    let lim = tspvc_controller::model::Model::panda().limits;
+    let port = ControllerPort::new(&f);
+    let (plant_out, plant_tau) = (measurement_vrs(&pf), pf.vrs("tau", NJ));
+    let mut y = vec![0.0; MEASUREMENT_LEN];
+    let (mut t, h, mut saturated) = (0.0, 1e-3, 0);
+    for _ in 0..5000 {
+        assert_eq!(p.get_real_into(&plant_out, &mut y), OK);
+        let tau = port.tick(&c, t, h, &y);
+        for i in 0..NJ {
+            assert!(
+                tau[i] >= lim.tau_min[i] && tau[i] <= lim.tau_max[i],
+                "t = {t}: tau[{}] = {} outside the limits",
+                i + 1,
+                tau[i]
+            );
+        }
+        saturated += c.boolean("saturated") as usize;
+        assert_eq!(p.set_real(&plant_tau, &tau), OK);
+        assert_eq!(p.do_step(t, h), OK, "{:?}", p.last_error());
+        t += h;
+        if c.integer("phase") == 2 {
+            return saturated;
+        }
+    }
+    panic!("s did not reach 1 with {set:?}");
+}
+
+fn load_fmu_pair() -> (Fmu, Fmu) {
+    (load(CONTROLLER), load(PLANT))
+}
+
+#[test]
+fn tau_stays_inside_the_limits_against_an_unmodelled_load_and_the_payload_parameters_model_it() {
+    let one_kg = (1.0, [0.0, 0.0, 0.1]);
+    let unmodelled = saturated_ticks_against_a_loaded_plant(&[], one_kg);
+    let paper = saturated_ticks_against_a_loaded_plant(&[("pvc_mode", "paper")], one_kg);
+    let modelled = saturated_ticks_against_a_loaded_plant(
+        &[("payload_mass", "1.0"), ("payload_com[3]", "0.1")],
+        one_kg,
+    );
+    println!("saturated ticks: robust {unmodelled}, paper {paper}, robust with the load modelled {modelled}");
+    assert!(
+        unmodelled > 0 && paper > 0,
+        "the case must saturate to test anything"
+    );
+    assert!(
+        modelled * 4 < unmodelled,
+        "modelled {modelled}, unmodelled {unmodelled}"
+    );
+}
+
+#[test]
+fn pvc_mode_and_observer_gain_report_their_values_and_refuse_bad_ones() {
+    let f = load(CONTROLLER);
+    let c = f.instantiate("c", false);
+    assert_eq!(c.setup(0.0, None), OK);
+    assert_eq!(c.enter_init(), OK);
+    let vr = f.vr("pvc_mode");
+    assert_eq!(
+        c.get_string(&[vr]),
+        (OK, vec!["robust".to_string()]),
+        "{:?}",
+        c.last_error()
+    );
+    assert_eq!(c.real("observer_gain"), 200.0);
+    assert_eq!(c.set("pvc_mode", "paper"), OK);
+    assert_eq!(c.get_string(&[vr]), (OK, vec!["paper".to_string()]));
+    // The paper's law has no observer unless one is set.
+    assert_eq!(c.real("observer_gain"), 0.0);
+    assert_eq!(c.set("observer_gain", "50"), OK);
+    assert_eq!(c.real("observer_gain"), 50.0);
+    assert_ne!(c.set("pvc_mode", "fast"), OK);
+    let e = c.last_error().unwrap_or_default();
+    assert!(e.contains("pvc_mode") && e.contains("\"fast\""), "{e}");
+}

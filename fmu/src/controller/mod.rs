@@ -167,11 +167,22 @@ impl FmuModel for ControllerFmu {
     fn get_string(&mut self, key: Key, _ctx: &Ctx) -> Result<String, FmuError> {
         match key {
             Key::Config => Ok(self.params.config().to_owned()),
+            Key::PvcMode => self.params.string(key, _ctx.resources),
             other => Err(FmuError::not_of_type(other, "String")),
         }
     }
 
     fn set_string(&mut self, key: Key, v: &str, ctx: &Ctx) -> Result<(), FmuError> {
+        if key == Key::PvcMode {
+            if !matches!(v, "robust" | "paper") {
+                return Err(FmuError::UnknownChoice {
+                    name: "pvc_mode",
+                    choices: "\"robust\", \"paper\"",
+                    got: v.to_owned(),
+                });
+            }
+            return self.set(key, v);
+        }
         if key != Key::Config {
             return Err(FmuError::read_only(key));
         }

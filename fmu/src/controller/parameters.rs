@@ -155,6 +155,7 @@ impl Parameters {
         controller.k_gamma = Some(controller.k_gamma());
         controller.k_q = Some(controller.k_q());
         controller.d_q = Some(controller.d_q());
+        controller.observer_gain = Some(controller.observer_gain());
         let path = match setup.path() {
             c @ PathDescription::Circle { .. } => c,
             _ => paper::circle(),
@@ -194,6 +195,13 @@ impl Parameters {
         match self.value(key, resources)? {
             Value::Integer(i) => i32::try_from(i).map_err(|_| no_value(key, "Integer")),
             _ => Err(no_value(key, "Integer")),
+        }
+    }
+
+    pub fn string(&mut self, key: Key, resources: Option<&Path>) -> Result<String, FmuError> {
+        match self.value(key, resources)? {
+            Value::String(s) => Ok(s),
+            _ => Err(no_value(key, "String")),
         }
     }
 

@@ -2,7 +2,7 @@
 //! which setup key each parameter is.
 
 use crate::variables::*;
-use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::model::{Model, PayloadDescription, NJ};
 use tspvc_controller::paper;
 use tspvc_controller::path::PathDescription;
@@ -33,6 +33,9 @@ pub enum Key {
     PayloadInertia(usize),
     MeasuredPose,
     LookaheadTicks,
+    /// The PVC law, "robust" or "paper" (String).
+    PvcMode,
+    ObserverGain,
     CircleCenter(usize),
     CircleRadius,
     Config,
@@ -87,6 +90,8 @@ pub fn setup_key(key: Key) -> Option<&'static str> {
         Key::Dt => "controller.dt",
         Key::MeasuredPose => "controller.measured_pose",
         Key::LookaheadTicks => "controller.lookahead_ticks",
+        Key::PvcMode => "controller.pvc_mode",
+        Key::ObserverGain => "controller.observer_gain",
         Key::ModelLengthScale => "model.length_scale",
         Key::ModelMassScale => "model.mass_scale",
         Key::TcpOffset => "model.tcp_offset",
@@ -306,6 +311,25 @@ pub fn table() -> Vec<Variable<Key>> {
         Some(d.lookahead_ticks as i32),
         "PVC look-ahead (not in the paper): ticks over which the torque map is predicted and the path \
          acceleration capped to stay in the predicted controllable set; 0: the paper's PVC",
+    )
+    .string(
+        "pvc_mode",
+        Key::PvcMode,
+        PARAMETER,
+        Some(match d.pvc_mode {
+            PvcMode::Robust => "robust",
+            PvcMode::Paper => "paper",
+        }),
+        "The PVC law: \"robust\" (speed ceiling, gamma adapted only where the torque bounds limit the \
+         path acceleration, disturbance observer; docs/controller.md) or \"paper\" (eqs. 21-23 as printed)",
+    )
+    .real(
+        "observer_gain",
+        Key::ObserverGain,
+        fixed_real.unit("1/s"),
+        Some(d.observer_gain()),
+        "Gain of the disturbance observer that estimates the joint torque the model does not explain; 0: \
+         off; default 200 in the robust mode, 0 in the paper's",
     )
     .reals(
         "circle_center",
