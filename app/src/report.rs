@@ -152,6 +152,14 @@ pub fn markdown(j: &StudyJson) -> String {
             )
         }
     );
+    if let Some(p) = &j.payload {
+        let _ = writeln!(
+            s,
+            "**With an end-effector load** of {} kg at ({}, {}, {}) m in the flange frame, in the controller's \
+             model and on the plant (the paper's values in parentheses are for the bare flange).\n",
+            p.mass, p.com[0], p.com[1], p.com[2]
+        );
+    }
     for (i, sc) in j.scenarios.iter().enumerate() {
         let _ = writeln!(s, "## Scenario {}: {}\n", i + 1, sc.name);
         s.push_str(&scenario_table(i, sc));

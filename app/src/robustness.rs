@@ -123,6 +123,8 @@ pub const DP_MAX: f64 = 0.40;
 
 impl SweepRow {
     fn judge(&mut self) {
+        // A NaN (a run that left the path numerically) fails every bound.
+        let within = |v: f64, max: f64| v <= max;
         let mut f = Vec::new();
         if !self.completed {
             f.push("did not complete".to_string());
@@ -138,13 +140,13 @@ impl SweepRow {
         } else {
             RMSE_MODELLED_MM
         };
-        if !(self.rmse_pos_mm <= rmse_max) {
+        if !within(self.rmse_pos_mm, rmse_max) {
             f.push(format!("RMSE {:.2} mm > {rmse_max} mm", self.rmse_pos_mm));
         }
-        if !(self.emax_pos_mm <= EMAX_MM) {
+        if !within(self.emax_pos_mm, EMAX_MM) {
             f.push(format!("e_max {:.2} mm > {EMAX_MM} mm", self.emax_pos_mm));
         }
-        if !(self.dp <= DP_MAX) {
+        if !within(self.dp, DP_MAX) {
             f.push(format!(
                 "dP {:.1}% > {:.0}%",
                 self.dp * 100.0,

@@ -38,6 +38,9 @@ pub struct StudyOptions {
     pub progress: bool,
     /// The PVC look-ahead of every PVC run and of the tuning (ours; 0: the paper's PVC).
     pub lookahead_ticks: usize,
+    /// An end-effector load the arm carries and the controller's model knows (none in the paper): added to
+    /// the Panda before the scenarios' scales.
+    pub payload: Option<tspvc_controller::model::PayloadDescription>,
 }
 
 impl Default for StudyOptions {
@@ -49,6 +52,7 @@ impl Default for StudyOptions {
             record: true,
             progress: true,
             lookahead_ticks: ControllerConfig::default().lookahead_ticks,
+            payload: None,
         }
     }
 }
@@ -124,6 +128,8 @@ pub struct StudyJson {
     /// the same).
     pub findings_robust: Vec<Finding>,
     pub k_gamma_choice: KGammaChoice,
+    /// The end-effector load of every run (null: none, the paper's setting).
+    pub payload: Option<tspvc_controller::model::PayloadDescription>,
     /// The PVC look-ahead in ticks (ours; 0 = the paper's PVC).
     pub lookahead_ticks: usize,
     pub threads: usize,
@@ -161,7 +167,18 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
         lookahead_ticks: opts.lookahead_ticks,
         ..paper::controller_config(c, pvc, k)
     };
-    let nominal = Model::panda();
+    let nominal = Model::panda()
+        .with_payload(opts.payload)
+        .map_err(PlanError::from)?;
+    if let Some(p) = &opts.payload {
+        say(
+            opts,
+            &format!(
+                "with an end-effector load of {} kg at ({}, {}, {}) m (flange frame), in the model and on the plant",
+                p.mass, p.com[0], p.com[1], p.com[2]
+            ),
+        );
+    }
     say(
         opts,
         "planning the paper's circle on the controller model (lengths x 1.05) ...",
@@ -343,6 +360,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             findings: findings_paper,
             findings_robust,
             k_gamma_choice: opts.k_gamma,
+            payload: opts.payload,
             lookahead_ticks: opts.lookahead_ticks,
             threads: opts.threads,
             timings: StudyTimings {

@@ -167,3 +167,30 @@ fn robustness_sweep_writes_its_files_and_the_robust_pvc_meets_the_criteria_witho
     assert!(report.contains("![robustness_rmse.png](robustness_rmse.png)"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_study_takes_a_load_for_the_model_and_the_plant() {
+    let dir = std::env::temp_dir().join(format!("tspvc-study-load-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap();
+    let (code, _, err) = tspvc(&[
+        "study",
+        "--no-files",
+        "--quiet",
+        "--out",
+        out,
+        "--payload",
+        "controller/models/franka_hand.toml",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("study.json")).unwrap()).unwrap();
+    assert_eq!(j["payload"]["mass"].as_f64(), Some(0.76));
+    // The hand makes the time-optimal profile slower than the bare flange's 0.5804 s.
+    let t_nom = j["scenarios"][0]["T_nom"].as_f64().unwrap();
+    assert!(t_nom > 0.59, "T_nom {t_nom}");
+    assert_eq!(j["findings_robust"].as_array().unwrap().len(), 6);
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("With an end-effector load"), "{report}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -219,7 +219,11 @@ fn exact_number(text: &str, key: &str) -> f64 {
 fn reference() -> (Arc<Plan>, tspvc_plant_sim::run::RunOutcome) {
     let nominal = Model::panda();
     let plan = Arc::new(paper::plan(&nominal, PlanConfig::default()).unwrap());
-    let cfg = paper::controller_config(Nullspace::JointPath, true, Some(12.0));
+    // The node's default law: the robust PVC.
+    let cfg = tspvc_controller::config::ControllerConfig {
+        pvc_mode: tspvc_controller::config::PvcMode::Robust,
+        ..paper::controller_config(Nullspace::JointPath, true, Some(12.0))
+    };
     let o = run(
         &plan,
         &nominal,

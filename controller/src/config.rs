@@ -87,9 +87,33 @@ pub enum PvcMode {
     /// cross (by `infeasible_policy`), γ adapting only while the robot lags the reference.
     Paper,
     /// Ours: the same law with a speed ceiling that takes precedence over the lower bound (ṡ never runs above
-    /// γṡ_r because a bound pushes it), and γ that also adapts while the bounds push the path forward.
+    /// (1 + ε)γṡ_r because a bound pushes it), γ adapted only on ticks where the bounds hold s̈ below the
+    /// reference and recovering otherwise, and the disturbance observer on by default.
     #[default]
     Robust,
+}
+
+impl PvcMode {
+    /// The setup spelling: "paper" or "robust".
+    pub fn name(&self) -> &'static str {
+        match self {
+            PvcMode::Paper => "paper",
+            PvcMode::Robust => "robust",
+        }
+    }
+}
+
+impl std::str::FromStr for PvcMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<PvcMode, String> {
+        match s {
+            "robust" => Ok(PvcMode::Robust),
+            "paper" => Ok(PvcMode::Paper),
+            other => Err(format!(
+                "unknown PVC mode \"{other}\" (use robust or paper)"
+            )),
+        }
+    }
 }
 
 /// The path-acceleration feedforward of the s-integration (docs/equations.md §4.4).

@@ -21,22 +21,26 @@ fn the_tick_does_not_allocate() {
             InfeasiblePolicy::PreferUpper,
             InfeasiblePolicy::LeastViolation,
         ] {
-            let cfg = ControllerConfig {
-                controller,
-                infeasible_policy: policy,
-                settle_max_time: 0.01,
-                ..ControllerConfig::default()
-            };
-            let mut ctrl = Controller::new(plan.clone(), cfg).unwrap();
-            let ms: Vec<Measurement> = (0..200)
-                .map(|k| {
-                    let (q, dq) = state_near(&plan, k as f64 / 200.0, k);
-                    measure(&truth, &q, &dq)
-                })
-                .collect();
-            let (n, sink) = allocations(|| ms.iter().map(|m| ctrl.step(m).tau[0]).sum::<f64>());
-            assert!(sink.is_finite());
-            assert_eq!(n, 0, "{controller} {policy:?}: the tick allocated");
+            // The paper's law with this policy, and the robust one (observer, ceiling) beside it.
+            for mode in [PvcMode::Paper, PvcMode::Robust] {
+                let cfg = ControllerConfig {
+                    controller,
+                    infeasible_policy: policy,
+                    pvc_mode: mode,
+                    settle_max_time: 0.01,
+                    ..ControllerConfig::default()
+                };
+                let mut ctrl = Controller::new(plan.clone(), cfg).unwrap();
+                let ms: Vec<Measurement> = (0..200)
+                    .map(|k| {
+                        let (q, dq) = state_near(&plan, k as f64 / 200.0, k);
+                        measure(&truth, &q, &dq)
+                    })
+                    .collect();
+                let (n, sink) = allocations(|| ms.iter().map(|m| ctrl.step(m).tau[0]).sum::<f64>());
+                assert!(sink.is_finite());
+                assert_eq!(n, 0, "{controller} {policy:?} {mode:?}: the tick allocated");
+            }
         }
     }
 }

@@ -34,6 +34,8 @@ pub enum ParamValue {
     Real(f64),
     Integer(i64),
     Boolean(bool),
+    /// For a String parameter only.
+    Text(&'static str),
 }
 
 /// The diagnostics read (with τ, in one `fmi2GetReal`) when the FMU has them as Reals.
@@ -203,6 +205,14 @@ impl FmuLaw {
             ParamValue::Real(x) => (x, x != 0.0),
             ParamValue::Integer(i) => (i as f64, i != 0),
             ParamValue::Boolean(b) => (if b { 1.0 } else { 0.0 }, b),
+            ParamValue::Text(t) => {
+                if v.ty != "String" {
+                    return Ok(None);
+                }
+                let s = inst.set_string(&[v.vr], &[t]);
+                self.call(s, || format!("fmi2SetString({name})"))?;
+                return Ok(Some(format!("{name} = \"{t}\"")));
+            }
         };
         let s = match v.ty.as_str() {
             "Real" => inst.set_real(&[v.vr], &[num]),

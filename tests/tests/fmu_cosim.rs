@@ -313,12 +313,11 @@ fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], load: (f64, [f64
     for _ in 0..5000 {
         assert_eq!(p.get_real_into(&plant_out, &mut y), OK);
         let tau = port.tick(&c, t, h, &y);
-        for i in 0..NJ {
+        for (i, v) in tau.iter().enumerate() {
             assert!(
-                tau[i] >= lim.tau_min[i] && tau[i] <= lim.tau_max[i],
-                "t = {t}: tau[{}] = {} outside the limits",
-                i + 1,
-                tau[i]
+                *v >= lim.tau_min[i] && *v <= lim.tau_max[i],
+                "t = {t}: tau[{}] = {v} outside the limits",
+                i + 1
             );
         }
         saturated += c.boolean("saturated") as usize;

@@ -88,13 +88,7 @@ pub struct RunArgs {
 
 /// `robust` or `paper`.
 pub fn parse_pvc_mode(s: &str) -> Result<PvcMode, String> {
-    match s {
-        "robust" => Ok(PvcMode::Robust),
-        "paper" => Ok(PvcMode::Paper),
-        other => Err(format!(
-            "unknown PVC mode \"{other}\" (use robust or paper)"
-        )),
-    }
+    s.parse()
 }
 
 /// The setup of the file and the flags.

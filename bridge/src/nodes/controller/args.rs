@@ -7,7 +7,7 @@ use crate::session::CommonArgs;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
-use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::files;
 use tspvc_controller::paper::Scenario;
 use tspvc_controller::plan::Plan;
@@ -45,6 +45,9 @@ pub struct ControllerArgs {
     /// Path-velocity control on (true) or off (false) [controller.pvc; default true].
     #[arg(long)]
     pub pvc: Option<bool>,
+    /// The PVC law: robust (ours) or paper [controller.pvc_mode; default robust].
+    #[arg(long)]
+    pub pvc_mode: Option<PvcMode>,
     /// k_γ [controller.k_gamma]; the paper's value of the controller and scenario when absent.
     #[arg(long)]
     pub k_gamma: Option<f64>,
@@ -134,6 +137,9 @@ impl ControllerArgs {
         if let Some(v) = self.pvc {
             o.set("controller.pvc", v);
         }
+        if let Some(v) = self.pvc_mode {
+            o.set("controller.pvc_mode", v.name());
+        }
         if let Some(v) = self.k_gamma {
             o.set("controller.k_gamma", v);
         }
@@ -188,6 +194,8 @@ pub fn fmu_params(s: &Settings) -> Vec<(&'static str, ParamValue)> {
             ParamValue::Integer(cfg.controller.number() as i64),
         ),
         ("pvc", ParamValue::Boolean(cfg.pvc)),
+        ("pvc_mode", ParamValue::Text(cfg.pvc_mode.name())),
+        ("observer_gain", ParamValue::Real(cfg.observer_gain())),
         ("k_gamma", ParamValue::Real(cfg.k_gamma())),
         (
             "model_length_scale",
