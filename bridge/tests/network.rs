@@ -306,15 +306,20 @@ fn lockstep_run_is_bit_identical_to_the_in_process_run() {
     for (k, (t, r)) in ticks.iter().zip(recs.iter()).enumerate() {
         assert_eq!(bits(&t.q), bits(r.q.as_slice()), "q at tick {k}");
         assert_eq!(bits(&t.dq), bits(r.dq.as_slice()), "dq at tick {k}");
+        // The law's torque (before saturation), and what was sent: the controller's saturated output.
         assert_eq!(
             bits(&t.tau_cmd),
+            bits(r.command.diag.tau_law.as_slice()),
+            "law tau at tick {k}"
+        );
+        let clamped: Vec<f64> = (0..7)
+            .map(|i| r.command.diag.tau_law[i].clamp(lim.tau_min[i], lim.tau_max[i]))
+            .collect();
+        assert_eq!(
+            bits(&clamped),
             bits(r.command.tau.as_slice()),
             "tau at tick {k}"
         );
-        // What was sent is the clamped command, which is what the in-process plant applied.
-        let clamped: Vec<f64> = (0..7)
-            .map(|i| r.command.tau[i].clamp(lim.tau_min[i], lim.tau_max[i]))
-            .collect();
         assert_eq!(bits(&t.tau_sent), bits(&clamped), "sent tau at tick {k}");
         assert_eq!(
             bits(&t.tau_sent),

@@ -13,6 +13,43 @@ use tspvc_controller::plan::Plan;
 use tspvc_controller::setup::{LoadFlags, Overrides, Setup};
 use tspvc_controller::topp::Scheme;
 
+/// The end-effector load options of `plan`, `run` and `study`: the load the robot carries, in the controller's
+/// model (and, for `run` and `study`, on the simulated robot unless `--plant-payload*` says otherwise).
+#[derive(Args, Debug, Clone, Default)]
+pub struct PayloadArgs {
+    /// End-effector load file (a [payload] table, e.g. controller/models/franka_hand.toml): the load the
+    /// robot carries, in the controller's model (and the plant's of `run`) [model.payload].
+    #[arg(long = "payload", value_name = "FILE")]
+    pub file: Option<PathBuf>,
+    /// Load mass (kg); replaces that part of the load in force [model.payload.mass].
+    #[arg(long = "payload-mass", allow_hyphen_values = true, value_name = "KG")]
+    pub mass: Option<f64>,
+    /// Load centre of mass in the flange frame, x,y,z (m) [model.payload.com].
+    #[arg(long = "payload-com", allow_hyphen_values = true, value_name = "X,Y,Z")]
+    pub com: Option<String>,
+    /// Load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2)
+    /// [model.payload.inertia].
+    #[arg(
+        long = "payload-inertia",
+        allow_hyphen_values = true,
+        value_name = "XX,XY,XZ,YY,YZ,ZZ"
+    )]
+    pub inertia: Option<String>,
+}
+
+impl PayloadArgs {
+    /// The options, read and checked.
+    pub fn flags(&self) -> Result<LoadFlags, CliError> {
+        super::load_flags(
+            "--payload",
+            self.file.as_deref(),
+            self.mass,
+            self.com.as_deref(),
+            self.inertia.as_deref(),
+        )
+    }
+}
+
 /// Options shared by the commands that plan: the setup file, and flags that override it (each under the
 /// setup key named in its help).
 #[derive(Args, Debug, Clone, Default)]
@@ -57,20 +94,8 @@ pub struct PlanArgs {
     /// Path speed ṡ at s = 1 (1/s) [plan.sdot_end; default 0].
     #[arg(long, allow_hyphen_values = true)]
     pub sdot_end: Option<f64>,
-    /// End-effector load file (a [payload] table, e.g. controller/models/franka_hand.toml): the load the
-    /// robot carries, in the controller's model (and the plant's of `run`) [model.payload].
-    #[arg(long, value_name = "FILE")]
-    pub payload: Option<PathBuf>,
-    /// Load mass (kg); replaces that part of the load in force [model.payload.mass].
-    #[arg(long, allow_hyphen_values = true)]
-    pub payload_mass: Option<f64>,
-    /// Load centre of mass in the flange frame, x,y,z (m) [model.payload.com].
-    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
-    pub payload_com: Option<String>,
-    /// Load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2)
-    /// [model.payload.inertia].
-    #[arg(long, allow_hyphen_values = true, value_name = "XX,XY,XZ,YY,YZ,ZZ")]
-    pub payload_inertia: Option<String>,
+    #[command(flatten)]
+    pub payload: PayloadArgs,
     /// Fraction of each torque limit held back from the nominal profile (the controller keeps the full
     /// limits) [plan.torque_margin; default 0, the paper's setting].
     #[arg(long, allow_hyphen_values = true)]
@@ -152,13 +177,7 @@ impl PlanArgs {
 
     /// The load flags of the controller's model.
     pub fn load(&self) -> Result<LoadFlags, CliError> {
-        super::load_flags(
-            "--payload",
-            self.payload.as_deref(),
-            self.payload_mass,
-            self.payload_com.as_deref(),
-            self.payload_inertia.as_deref(),
-        )
+        self.payload.flags()
     }
 
     /// The setup of these options alone (no plant, no run): `tspvc plan`.

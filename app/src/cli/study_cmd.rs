@@ -19,19 +19,8 @@ pub struct StudyArgs {
     /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC, bounds of the current tick only).
     #[arg(long)]
     pub lookahead: Option<usize>,
-    /// End-effector load file (a [payload] table, e.g. controller/models/franka_hand.toml) that the arm
-    /// carries and the controller's model knows, in every run (none in the paper).
-    #[arg(long, value_name = "FILE")]
-    pub payload: Option<PathBuf>,
-    /// Load mass (kg); replaces that part of the load.
-    #[arg(long, allow_hyphen_values = true)]
-    pub payload_mass: Option<f64>,
-    /// Load centre of mass in the flange frame, x,y,z (m).
-    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
-    pub payload_com: Option<String>,
-    /// Load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2).
-    #[arg(long, allow_hyphen_values = true, value_name = "XX,XY,XZ,YY,YZ,ZZ")]
-    pub payload_inertia: Option<String>,
+    #[command(flatten)]
+    pub payload: super::plan_cmd::PayloadArgs,
     /// Skip the MCAP files and plots (study.json and report.md are still written).
     #[arg(long)]
     pub no_files: bool,
@@ -55,13 +44,7 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
     if threads == 0 {
         return Err(super::usage("--threads: must be at least 1, got 0"));
     }
-    let load = super::load_flags(
-        "--payload",
-        a.payload.as_deref(),
-        a.payload_mass,
-        a.payload_com.as_deref(),
-        a.payload_inertia.as_deref(),
-    )?;
+    let load = a.payload.flags()?;
     let payload = if load.is_empty() {
         None
     } else {
