@@ -4,7 +4,7 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use std::hint::black_box;
 use std::sync::Arc;
-use tspvc_controller::config::{ControllerConfig, Nullspace};
+use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::controller::{Controller, Measurement, Phase};
 use tspvc_controller::model::*;
 use tspvc_controller::paper;
@@ -18,12 +18,14 @@ fn mid_path(
     plan: &Arc<Plan>,
     controller: Nullspace,
     lookahead_ticks: Option<usize>,
+    mode: PvcMode,
     truth: &Model,
 ) -> (Controller, Measurement) {
     let d = ControllerConfig::default();
     let cfg = ControllerConfig {
         controller,
         lookahead_ticks: lookahead_ticks.unwrap_or(d.lookahead_ticks),
+        pvc_mode: mode,
         ..d
     };
     let mut c = Controller::new(plan.clone(), cfg).unwrap();
@@ -55,14 +57,17 @@ fn bench(cr: &mut Criterion) {
     let mut g = cr.benchmark_group("tick");
     g.warm_up_time(std::time::Duration::from_millis(500))
         .measurement_time(std::time::Duration::from_secs(2));
-    // The default look-ahead, and C3 without it (the paper's PVC: bounds of the current tick only).
-    for (name, c, la) in [
-        ("c1_pvc", Nullspace::Equilibrium, None),
-        ("c2_pvc", Nullspace::Damping, None),
-        ("c3_pvc", Nullspace::JointPath, None),
-        ("c3_pvc_no_lookahead", Nullspace::JointPath, Some(0)),
+    // The default (robust PVC with the observer, look-ahead 8), C3 with the paper's law, and C3 without the
+    // look-ahead.
+    let robust = PvcMode::Robust;
+    for (name, c, la, mode) in [
+        ("c1_pvc", Nullspace::Equilibrium, None, robust),
+        ("c2_pvc", Nullspace::Damping, None, robust),
+        ("c3_pvc", Nullspace::JointPath, None, robust),
+        ("c3_paper_pvc", Nullspace::JointPath, None, PvcMode::Paper),
+        ("c3_pvc_no_lookahead", Nullspace::JointPath, Some(0), robust),
     ] {
-        let (ctrl, m) = mid_path(&plan, c, la, &truth);
+        let (ctrl, m) = mid_path(&plan, c, la, mode, &truth);
         g.bench_function(name, |b| {
             b.iter_batched_ref(
                 || ctrl.clone(),
@@ -73,7 +78,7 @@ fn bench(cr: &mut Criterion) {
     }
     // The model terms of the tick alone (FK, Jacobian, J̇q̇, CRBA, n), as Pinocchio's "tick_terms" minus the
     // factorisations.
-    let (_, m) = mid_path(&plan, Nullspace::JointPath, None, &truth);
+    let (_, m) = mid_path(&plan, Nullspace::JointPath, None, robust, &truth);
     let mut d = Data::new();
     g.bench_function("model_terms", |b| {
         b.iter(|| {
