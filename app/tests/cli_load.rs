@@ -98,7 +98,7 @@ fn bad_loads_are_usage_errors_that_name_the_flag_or_the_file() {
             &["--plant-payload", "no/such/load.toml"],
             "cannot read load file no/such/load.toml",
         ),
-        (&["--pvc-mode", "fast"], "fast"),
+        (&["--pvc-mode", "fast"], "--pvc-mode"),
     ];
     for (args, want) in cases {
         let mut a = vec!["run", "--no-files"];

@@ -145,13 +145,14 @@ pub struct ControllerConfig {
     /// The PVC law: `robust` (ours, the default) or `paper`.
     pub pvc_mode: PvcMode,
     /// Robust PVC: the rate (1/s) at which γ returns towards 1 on ticks where the reference acceleration
-    /// lies inside the torque bounds and the path does not lag (the paper's γ never rises).
+    /// lies inside the torque bounds and neither the look-ahead nor the ceiling holds s̈ below it (the
+    /// paper's γ never rises).
     pub gamma_recovery: f64,
     /// Robust PVC: how far (a fraction of γṡ_r) the lower bound may push ṡ above the reference.
     pub speed_tolerance: f64,
     /// Gain (1/s) of the disturbance observer that estimates the joint torque the model does not explain
-    /// (an unmodelled tool, model error, friction) and compensates it; 0: off. When absent: 200 in the
-    /// robust mode, 0 in the paper's.
+    /// (an unmodelled tool, model error, friction) and compensates it; 0: off. When absent: 200 with PVC in
+    /// the robust mode, else 0.
     pub observer_gain: Option<f64>,
     /// Phase-plane feedback gain α of (22), per unit of s.
     pub alpha: f64,
@@ -261,13 +262,14 @@ impl ControllerConfig {
         self.k_gamma
             .unwrap_or_else(|| crate::paper::k_gamma(self.controller, false))
     }
-    /// The disturbance observer's gain in force: the set value, else 200 1/s in the robust mode and 0
-    /// (off) in the paper's.
+    /// The disturbance observer's gain in force: the set value, else 200 1/s with PVC in the robust mode,
+    /// and 0 (off) in the paper's mode or without PVC (the paper's controller).
     pub fn observer_gain(&self) -> f64 {
-        self.observer_gain.unwrap_or(match self.pvc_mode {
-            PvcMode::Robust => DEFAULT_OBSERVER_GAIN,
-            PvcMode::Paper => 0.0,
-        })
+        self.observer_gain
+            .unwrap_or(match (self.pvc, self.pvc_mode) {
+                (true, PvcMode::Robust) => DEFAULT_OBSERVER_GAIN,
+                _ => 0.0,
+            })
     }
     pub fn k_q(&self) -> f64 {
         self.k_q

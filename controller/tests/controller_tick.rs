@@ -266,6 +266,25 @@ fn the_tick_is_deterministic_and_holds_the_torque_on_bad_input() {
         assert_eq!(c.tau, first.tau, "the previous torque is held");
         assert_eq!(*ctrl.state(), before, "the state does not advance");
     }
+    // Finite but absurd velocities (1e300 rad/s): the observer's estimate overflows; the output must still
+    // be finite and inside the limits, and a good measurement afterwards gives a finite torque again.
+    let lim = plan.model.limits;
+    let huge = Measurement {
+        dq: Vector7::repeat(1e300),
+        ..good
+    };
+    for m in [&huge, &huge, &good, &good] {
+        let c = ctrl.step(m);
+        for i in 0..NJ {
+            assert!(
+                c.tau[i].is_finite() && c.tau[i] >= lim.tau_min[i] && c.tau[i] <= lim.tau_max[i],
+                "{:?}: tau[{i}] = {}",
+                c.status,
+                c.tau[i]
+            );
+        }
+        assert!(ctrl.disturbance().iter().all(|v| v.is_finite()));
+    }
     let no_tcp = Measurement { tcp: None, ..good };
     assert!(matches!(
         ctrl.step(&no_tcp).status,

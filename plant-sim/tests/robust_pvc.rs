@@ -53,6 +53,8 @@ fn go(
 fn assert_passes(o: &RunOutcome, rmse_max: f64, what: &str) {
     let m = &o.metrics;
     assert!(m.completed, "{what}: did not complete");
+    // The plant has the controller model's limits: a torque beyond them reaching it would mean the output
+    // saturation is gone.
     assert_eq!(
         o.counters.saturated_steps, 0,
         "{what}: a torque beyond a limit reached the plant"
@@ -73,7 +75,7 @@ fn exact_model_passes_for_every_k_gamma_with_the_robust_pvc_without_a_margin() {
     for c in [Nullspace::Damping, Nullspace::JointPath] {
         for k in [0.0, 1.0, 12.0, 100.0, 750.0, 3000.0] {
             let o = go(&plan, c, PvcMode::Robust, k, &PlantConfig::default(), false);
-            assert_passes(&o, 2.0, &format!("{c}, k_gamma {k}"));
+            assert_passes(&o, 1.2, &format!("{c}, k_gamma {k}"));
         }
     }
     // The paper's law leaves the profile at the same k_γ of Controller 3 (Table I), which is why the

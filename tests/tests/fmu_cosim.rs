@@ -294,15 +294,15 @@ fn the_plant_takes_any_step_size() {
 
 /// Controller FMU with `set` against the plant FMU carrying `load` (mass, centre of mass) until s = 1: the
 /// number of ticks with `saturated`, after checking every `tau` against the Panda's limits.
-fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], load: (f64, [f64; 3])) -> usize {
-    let (f, pf) = (load_fmu_pair().0, load_fmu_pair().1);
+fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], payload: (f64, [f64; 3])) -> usize {
+    let (f, pf) = (load(CONTROLLER), load(PLANT));
     let c = init_controller_with(&f, "c", set);
     let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
     let p = pf.instantiate("p", false);
     assert_eq!(p.setup(0.0, None), OK);
     assert_eq!(p.set_real(&pf.vrs("q0", NJ), &q0), OK);
-    assert_eq!(p.set("payload_mass", &load.0.to_string()), OK);
-    assert_eq!(p.set_real(&pf.vrs("payload_com", 3), &load.1), OK);
+    assert_eq!(p.set("payload_mass", &payload.0.to_string()), OK);
+    assert_eq!(p.set_real(&pf.vrs("payload_com", 3), &payload.1), OK);
     assert_eq!(p.enter_init(), OK);
     assert_eq!(p.exit_init(), OK, "{:?}", p.last_error());
     let lim = tspvc_controller::model::Model::panda().limits;
@@ -329,10 +329,6 @@ fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], load: (f64, [f64
         }
     }
     panic!("s did not reach 1 with {set:?}");
-}
-
-fn load_fmu_pair() -> (Fmu, Fmu) {
-    (load(CONTROLLER), load(PLANT))
 }
 
 #[test]

@@ -25,6 +25,10 @@ pub struct TuneArgs {
     /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC).
     #[arg(long)]
     pub lookahead: Option<usize>,
+    /// The PVC law tuned: paper (the paper's procedure on its law, the default) or robust (ours)
+    /// [controller.pvc_mode].
+    #[arg(long, default_value = "paper")]
+    pub pvc_mode: tspvc_controller::config::PvcMode,
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
@@ -38,6 +42,7 @@ pub fn run(a: &TuneArgs) -> Result<(), CliError> {
     let mut o = a.plan.overrides()?;
     super::set_controller(&mut o, Some(a.controller))?;
     o.set("controller.pvc", true);
+    o.set("controller.pvc_mode", a.pvc_mode.name());
     if let Some(v) = a.lookahead {
         o.set("controller.lookahead_ticks", v as i64);
     }

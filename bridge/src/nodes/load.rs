@@ -24,13 +24,25 @@ pub struct LoadArgs {
     pub payload_inertia: Option<String>,
 }
 
+/// An error and its causes on one line.
+fn one_line(e: &dyn std::error::Error) -> String {
+    let mut msg = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        msg.push_str(": ");
+        msg.push_str(&c.to_string());
+        cause = c.source();
+    }
+    msg
+}
+
 impl LoadArgs {
     /// The options, the file read and every value checked; errors name the option.
     pub fn flags(&self) -> Result<LoadFlags, NodeError> {
         let file = match &self.payload {
             Some(p) => Some(
                 files::read_payload(p)
-                    .map_err(|e| NodeError::argument(format!("--payload: {e}")))?,
+                    .map_err(|e| NodeError::argument(format!("--payload: {}", one_line(&e))))?,
             ),
             None => None,
         };

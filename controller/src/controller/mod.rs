@@ -81,7 +81,7 @@ impl Controller {
         self.last_dq = None;
     }
 
-    /// One step of the disturbance observer (docs/controller.md, "Disturbance observer"): the torque the
+    /// One step of the disturbance observer (docs/controller.md, "Robust PVC"): the torque the
     /// model does not explain over the last tick, d = B̂ (q̇ − q̇_prev)/Δt + n̂ − τ_prev, low-pass filtered
     /// with the observer gain (1/s).
     fn observe(&mut self, b: &crate::model::Matrix7, n: &Vector7, dq: &Vector7) {
@@ -92,8 +92,10 @@ impl Controller {
         let dt = self.cfg.dt;
         if let Some(prev) = self.last_dq {
             let raw = b * ((dq - prev) / dt) + n - self.last_tau;
-            let w = k * dt / (1.0 + k * dt);
-            self.disturbance += (raw - self.disturbance) * w;
+            if raw.iter().all(|v| v.is_finite()) {
+                let w = k * dt / (1.0 + k * dt);
+                self.disturbance += (raw - self.disturbance) * w;
+            }
         }
         self.last_dq = Some(*dq);
     }
@@ -135,6 +137,8 @@ impl Controller {
         let st = self.state;
         let mut diag = Diagnostics::of_state(&st, self.cfg.dt);
         if let Some(field) = Self::invalid(m, self.cfg.measured_pose) {
+            // The observer's velocity difference would span two ticks: restart it.
+            self.last_dq = None;
             return Command {
                 tau: self.last_tau,
                 status: StepStatus::InvalidMeasurement(field),
@@ -157,6 +161,7 @@ impl Controller {
             RefOffset::NONE
         };
         let Some((map, p_d, angle, dp)) = self.torque_map(m, s, sd, &offset, true) else {
+            self.last_dq = None;
             return Command {
                 tau: self.last_tau,
                 status: StepStatus::Singular,
@@ -199,8 +204,8 @@ impl Controller {
                 diag.s_ddot_min = iv.lo;
                 diag.s_ddot_max = iv.hi;
                 let robust = self.cfg.pvc_mode == PvcMode::Robust;
-                // Robust PVC: the speed ceiling. s̈ may bring ṡ up to γṡ_r, never beyond it, whatever the
-                // lower bound asks (docs/controller.md, "Robust PVC").
+                // Robust PVC: the speed ceiling. s̈ may bring ṡ up to (1 + ε)γṡ_r above the reference's own
+                // acceleration u_r, whatever the lower bound asks (docs/controller.md, "Robust PVC").
                 let v_ref = st.gamma * sd_r;
                 let ceiling = if robust {
                     u_r + ((1.0 + self.cfg.speed_tolerance) * v_ref - sd).max(0.0) / dt
@@ -242,7 +247,8 @@ impl Controller {
                     next.infeasible_ticks += 1;
                     let v = if robust {
                         // As near the reference as the crossed bounds allow, under the ceiling.
-                        u_r.clamp(iv.hi, iv.lo).min(ceiling)
+                        // (max/min, not clamp: no panic whatever the bounds hold.)
+                        u_r.max(iv.hi).min(iv.lo).min(ceiling)
                     } else {
                         self.infeasible_choice(&map, iv.lo, iv.hi)
                     };
@@ -263,6 +269,17 @@ impl Controller {
                 .max((self.cfg.creep_speed - sd) / dt);
         }
         let mut tau = map.beta1 * sdd + map.beta2;
+        if tau.iter().any(|v| !v.is_finite()) {
+            // A torque map the numbers could not hold (a measurement finite but far out of range): hold the
+            // last torque, restart the observer, do not advance.
+            self.disturbance = Vector7::zeros();
+            self.last_dq = None;
+            return Command {
+                tau: self.last_tau,
+                status: StepStatus::Singular,
+                diag,
+            };
+        }
         diag.s_ddot = sdd;
         // The law's torque may leave the limits (an infeasible tick, or no PVC): the excess is reported, the
         // output saturated (docs/controller.md, "Saturation").
