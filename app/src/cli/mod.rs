@@ -127,11 +127,6 @@ pub fn load_model(
     Ok(files::read_model_or_panda(file)?.perturbed(length_scale, mass_scale)?)
 }
 
-/// Parses `N` comma-separated finite numbers; the error names the argument.
-pub fn parse_numbers<const N: usize>(arg: &str, text: &str) -> Result<[f64; N], CliError> {
-    Ok(tspvc_controller::setup::parse_numbers::<N>(arg, text)?)
-}
-
 /// The load flags `<prefix>` (a `[payload]` file), `<prefix>-mass`, `-com`, `-inertia`, checked.
 pub fn load_flags(
     prefix: &'static str,

@@ -175,11 +175,6 @@ impl PlanArgs {
         Ok(o)
     }
 
-    /// The load flags of the controller's model.
-    pub fn load(&self) -> Result<LoadFlags, CliError> {
-        self.payload.flags()
-    }
-
     /// The setup of these options alone (no plant, no run): `tspvc plan`.
     pub fn setup(&self) -> Result<Setup, CliError> {
         Ok(self.build(self.overrides()?, None, false)?.0)
@@ -200,7 +195,7 @@ impl PlanArgs {
     {
         let config = self.config.as_deref();
         let setup = super::build_setup(config, o.clone(), scenario, has_plant)?;
-        if !set_load(&mut o, &setup, &self.load()?)? {
+        if !set_load(&mut o, &setup, &self.payload.flags()?)? {
             return Ok((setup, o));
         }
         Ok((

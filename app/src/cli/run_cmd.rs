@@ -28,7 +28,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub pvc: Option<bool>,
     /// The PVC law: robust (ours, the default) or paper [controller.pvc_mode].
-    #[arg(long, value_parser = parse_pvc_mode)]
+    #[arg(long)]
     pub pvc_mode: Option<PvcMode>,
     /// Scenario of the paper: 1 (plant masses nominal) or 2 (plant masses x 1.1); fills plant.mass_scale and
     /// the paper's k_gamma where neither the setup file nor a flag sets them.
@@ -84,11 +84,6 @@ pub struct RunArgs {
     /// Print the metrics as JSON.
     #[arg(long)]
     pub json: bool,
-}
-
-/// `robust` or `paper`.
-pub fn parse_pvc_mode(s: &str) -> Result<PvcMode, String> {
-    s.parse()
 }
 
 /// The setup of the file and the flags.
