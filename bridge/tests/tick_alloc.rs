@@ -60,6 +60,7 @@ fn the_ticks_of_both_nodes_do_not_allocate() {
     let mut data = Data::new();
     let mut ticks = 0;
     let mut finished = false;
+    let mut identified = Vec::new();
     // The first tick warms up what is made lazily (the controller's start offset, stdout's buffer).
     for k in 0..4000 {
         // The transport: the plant's state as the controller node receives it (owned copies, as zenoh
@@ -88,6 +89,10 @@ fn the_ticks_of_both_nodes_do_not_allocate() {
         .expect("a complete state each tick");
         inputs.last = Some(sample.stamp);
         let out = counted(c, || path.tick(&sample)).expect("the tick succeeds");
+        // Not a tick: the load identification's replanning, once, after the settle phase.
+        if let Some(line) = path.between_ticks().expect("no abort") {
+            identified.push(line);
+        }
         let command = path.enc.encoded().0.to_vec();
         let p = if k == 0 { &Cell::new(0) } else { &plant_allocs };
         let (_, tau, age) = counted(p, || core.accept_command(&command)).expect("accepted");
@@ -100,6 +105,9 @@ fn the_ticks_of_both_nodes_do_not_allocate() {
         }
     }
     assert!(finished, "the path ended within {ticks} ticks");
+    // The paper's plan on the 1.05 length model against the nominal plant: the fit runs once.
+    assert_eq!(identified.len(), 1, "{identified:?}");
+    assert!(identified[0].starts_with("load identified at rest"), "{identified:?}");
     assert_eq!(inputs.c.malformed, 0);
     assert_eq!(core.c.commands, ticks);
     let (metrics, _, _) = path.finish();

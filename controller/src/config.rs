@@ -154,6 +154,11 @@ pub struct ControllerConfig {
     /// (an unmodelled tool, model error, friction) and compensates it; 0: off. When absent: 200 with PVC in
     /// the robust mode, else 0.
     pub observer_gain: Option<f64>,
+    /// Identify the end-effector load from the observer's residual at the end of the settle phase and, where
+    /// it differs from the model's, put it in the model and replan the profile on it before the path starts
+    /// ([`crate::identify`]; the owner of the controller calls [`crate::controller::Controller::identify_load`]).
+    /// When absent: on whenever the observer is.
+    pub identify_load: Option<bool>,
     /// Phase-plane feedback gain α of (22), per unit of s.
     pub alpha: f64,
     /// Adaptation gain k_γ of (23); the controller's Table I value when absent.
@@ -217,6 +222,7 @@ impl Default for ControllerConfig {
             gamma_recovery: 2.0,
             speed_tolerance: 0.05,
             observer_gain: None,
+            identify_load: None,
             alpha: 20.0,
             k_gamma: None,
             k_q: None,
@@ -270,6 +276,10 @@ impl ControllerConfig {
                 (true, PvcMode::Robust) => DEFAULT_OBSERVER_GAIN,
                 _ => 0.0,
             })
+    }
+    /// Load identification in force: the set value, else on whenever the observer is.
+    pub fn identify_load(&self) -> bool {
+        self.identify_load.unwrap_or(self.observer_gain() > 0.0)
     }
     pub fn k_q(&self) -> f64 {
         self.k_q
@@ -359,6 +369,13 @@ impl ControllerConfig {
                     "must be at most {MAX_LOOKAHEAD_TICKS}, got {}",
                     self.lookahead_ticks
                 ),
+            ));
+        }
+        if self.identify_load == Some(true) && self.observer_gain() <= 0.0 {
+            return Err(err(
+                "identify_load",
+                "needs the disturbance observer (observer_gain > 0, the default with PVC in the robust mode)"
+                    .into(),
             ));
         }
         if self.dt > 0.1 {

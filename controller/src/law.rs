@@ -18,6 +18,12 @@ pub trait ControlLaw {
     fn t_end(&self) -> Option<f64>;
     /// Ticks so far with s̈_min > s̈_max.
     fn infeasible_ticks(&self) -> u64;
+    /// Work that is not a tick, done between two ticks once the command is sent: the built-in controller's
+    /// load identification and replanning after the settle phase (a few milliseconds, once). Returns a line
+    /// to report when it did something.
+    fn between_ticks(&mut self) -> Result<Option<String>, LawError> {
+        Ok(None)
+    }
 }
 
 impl ControlLaw for Controller {
@@ -32,5 +38,17 @@ impl ControlLaw for Controller {
     }
     fn infeasible_ticks(&self) -> u64 {
         self.state().infeasible_ticks
+    }
+    fn between_ticks(&mut self) -> Result<Option<String>, LawError> {
+        if !self.identification_pending() {
+            return Ok(None);
+        }
+        Ok(match self.identify_load() {
+            Ok(id) => id.map(|id| id.describe()),
+            // The controller keeps the plan it has: report, do not stop.
+            Err(e) => Some(format!(
+                "load identification: the replanning failed ({e}); the plan is kept"
+            )),
+        })
     }
 }

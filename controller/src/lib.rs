@@ -8,6 +8,7 @@
 //! - [`plan`]: the offline plan (IK joint path + TOPP profile) on the controller's model;
 //! - [`controller`]: the TS-PVC controller tick; [`config`]: its configuration; [`law`]: a control law as
 //!   nodes and hosts run it;
+//! - [`identify`]: the end-effector load from the torque residual at rest (ours);
 //! - [`lookahead`]: the predicted controllable set that caps s̈ ahead of an MVC dip (ours, beyond the paper);
 //! - [`approach`]: the joint-space move to the planned start against a plant that does not reset;
 //! - [`setup`]: one description of what to run (model, path, plan, controller, plant, run) with one override
@@ -27,6 +28,7 @@ pub mod config;
 pub mod controller;
 pub mod files;
 pub mod geometry;
+pub mod identify;
 pub mod ik;
 pub mod law;
 pub mod lookahead;

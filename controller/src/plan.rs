@@ -120,6 +120,57 @@ impl Plan {
         let seed = cfg.seed.map_or(model.ready, Vector7::from);
         let joint_path = JointPath::from_path(&model, pose_path.as_ref(), &seed, &cfg.ik)?;
         done(PlanStage::JointPath);
+        let (problem, profile, sddot_scale, torque_table) =
+            Self::parameterize(&model, &joint_path, &cfg, done)?;
+        Ok(Plan {
+            torque_table,
+            model,
+            path_description: path,
+            path: pose_path,
+            joint_path,
+            problem,
+            profile,
+            config: cfg,
+            sddot_scale,
+        })
+    }
+
+    /// The same joint path parameterized again on `model`, a model with this plan's kinematics and other
+    /// dynamics (another load, say): the torque coefficients, TOPP-RA and the look-ahead's table, without
+    /// the IK. Errors if the kinematics differ (the joint path would not be the model's).
+    pub fn replanned(&self, model: Model) -> Result<Plan, PlanError> {
+        let same = model.origin == self.model.origin
+            && model.rot_x == self.model.rot_x
+            && model.theta_offset == self.model.theta_offset
+            && model.flange == self.model.flange
+            && model.tcp_in_flange() == self.model.tcp_in_flange();
+        if !same {
+            return Err(PlanError::Config(
+                "replanning needs the plan's kinematics (joints, lengths, TCP); plan anew instead".into(),
+            ));
+        }
+        let (problem, profile, sddot_scale, torque_table) =
+            Self::parameterize(&model, &self.joint_path, &self.config, &mut |_| {})?;
+        Ok(Plan {
+            torque_table,
+            model,
+            path_description: self.path_description.clone(),
+            path: self.path_description.build("path")?,
+            joint_path: self.joint_path.clone(),
+            problem,
+            profile,
+            config: self.config.clone(),
+            sddot_scale,
+        })
+    }
+
+    /// The TOPP of a joint path on a model: the problem, the profile, max |s̈_r| and the torque table.
+    fn parameterize(
+        model: &Model,
+        joint_path: &JointPath,
+        cfg: &PlanConfig,
+        done: &mut dyn FnMut(PlanStage),
+    ) -> Result<(ToppProblem, Profile, f64, TorqueTable), PlanError> {
         let grid = ToppProblem::uniform_grid(cfg.grid_intervals);
         let pts: Vec<_> = grid.iter().map(|&s| joint_path.eval(s)).collect();
         let q: Vec<Vector7> = pts.iter().map(|p| p.q).collect();
@@ -148,17 +199,7 @@ impl Plan {
         let torque_table = TorqueTable::from_problem(&problem).ok_or_else(|| {
             PlanError::Config("the TOPP problem has fewer rows than joints".into())
         })?;
-        Ok(Plan {
-            torque_table,
-            model,
-            path_description: path,
-            path: pose_path,
-            joint_path,
-            problem,
-            profile,
-            config: cfg,
-            sddot_scale,
-        })
+        Ok((problem, profile, sddot_scale, torque_table))
     }
 
     /// The nominal traversal time T_nom of the profile.

@@ -5,7 +5,9 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use tspvc_controller::config::{ConfigError, ControllerConfig};
-use tspvc_controller::controller::{Command, Controller, Measurement, Phase, StepStatus};
+use tspvc_controller::controller::{
+    Command, Controller, LoadIdentification, Measurement, Phase, StepStatus,
+};
 use tspvc_controller::geometry::angle_between;
 use tspvc_controller::model::{Limits, Model, Vector7, NJ};
 use tspvc_controller::plan::Plan;
@@ -66,6 +68,9 @@ pub struct RunOutcome {
     pub metrics: RunMetrics,
     pub records: Vec<TickRecord>,
     pub counters: PlantCounters,
+    /// What the controller's load identification found at the end of the settle phase (when on), or why
+    /// its replanning failed (the run went on with the plan it had).
+    pub identification: Option<Result<LoadIdentification, String>>,
 }
 
 /// A run failure (configuration or a diverging plant).
@@ -120,11 +125,18 @@ pub fn run(
         ctrl.settle_max_time,
     );
     let mut records = Vec::new();
+    let mut identification = None;
     loop {
         let m: Measurement = plant.measure();
         let cmd = controller.step(&m);
         if cmd.status != StepStatus::Ok {
             break;
+        }
+        if controller.identification_pending() {
+            identification = controller
+                .identify_load()
+                .map_err(|e| e.to_string())
+                .transpose();
         }
         let tcp = m
             .tcp
@@ -134,7 +146,7 @@ pub fn run(
                 v: Vector3::zeros(),
                 w: Vector3::zeros(),
             });
-        let r_d = plan.path.eval(cmd.diag.s).r;
+        let r_d = controller.plan().path.eval(cmd.diag.s).r;
         acc.push(&m, &tcp.p, &tcp.r, &cmd, &r_d);
         plant.step(&cmd.tau)?;
         if record {
@@ -158,6 +170,7 @@ pub fn run(
         metrics: acc.finish(st.t_end, st.infeasible_ticks),
         records,
         counters: plant.counters,
+        identification,
     })
 }
 

@@ -30,6 +30,10 @@ pub struct RunArgs {
     /// The PVC law: robust (ours, the default) or paper [controller.pvc_mode].
     #[arg(long)]
     pub pvc_mode: Option<PvcMode>,
+    /// Fit the load (and a common link-mass error) at the end of the settle phase and replan on it
+    /// [controller.identify_load; default: on with the robust PVC's observer].
+    #[arg(long, value_name = "BOOL")]
+    pub identify_load: Option<bool>,
     /// Scenario of the paper: 1 (plant masses nominal) or 2 (plant masses x 1.1); fills plant.mass_scale and
     /// the paper's k_gamma where neither the setup file nor a flag sets them.
     #[arg(long)]
@@ -92,6 +96,9 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
     super::set_controller(&mut o, a.controller)?;
     if let Some(v) = a.pvc {
         o.set("controller.pvc", v);
+    }
+    if let Some(v) = a.identify_load {
+        o.set("controller.identify_load", v);
     }
     if let Some(m) = a.pvc_mode {
         o.set_serialized("controller.pvc_mode", &m)?;
@@ -176,6 +183,13 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
     let o = run(&plan, &nominal, ctrl, plant, limits, !a.no_files)?;
     let elapsed = t0.elapsed().as_secs_f64();
     let m = &o.metrics;
+    let identified = match &o.identification {
+        Some(Ok(id)) => Some(id.describe()),
+        Some(Err(e)) => Some(format!(
+            "load identification: the replanning failed ({e}); the plan was kept"
+        )),
+        None => None,
+    };
     if a.json {
         println!(
             "{}",
@@ -196,6 +210,9 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
             describe_load(plan.model.payload()),
             describe_load(plant.payload.as_ref().or(nominal.payload()))
         );
+        if let Some(line) = &identified {
+            println!("{line}");
+        }
         println!(
             "T_nom = {:.4} s, T = {:.4} s, dP = {:.1}%, completed: {}",
             plan.t_nom(),

@@ -12,9 +12,10 @@ pub use task_space::TorqueMap;
 pub use types::{Command, Diagnostics, Measurement, PathState, Phase, StepStatus, TcpMeasurement};
 
 use crate::config::{ConfigError, ControllerConfig, PvcMode};
+use crate::identify::{fit_load_at_rest, LoadFit};
 use crate::lookahead::{sddot_cap, LookaheadInput};
 use crate::model::{Data, Vector7};
-use crate::plan::Plan;
+use crate::plan::{Plan, PlanError};
 use crate::topp::interval_with_skip;
 use pvc::crossing_fraction;
 use std::sync::Arc;
@@ -38,6 +39,47 @@ pub struct Controller {
     /// joint velocity of the previous tick (None before the first).
     disturbance: Vector7,
     last_dq: Option<Vector7>,
+    /// Load identification: on, and the pose and residual at the end of the settle phase until the owner
+    /// calls [`Controller::identify_load`].
+    identify: bool,
+    pending_identification: Option<(Vector7, Vector7)>,
+}
+
+/// What [`Controller::identify_load`] found and did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoadIdentification {
+    pub fit: LoadFit,
+    /// The plan was replaced by one on the fitted load (the change was significant, [`LoadFit::significant`]).
+    pub replanned: bool,
+    /// T_nom of the profile before and after (equal when not replanned).
+    pub t_nom_before: f64,
+    pub t_nom_after: f64,
+}
+
+impl LoadIdentification {
+    /// One line for a log: what was found, and whether the plan changed.
+    pub fn describe(&self) -> String {
+        let f = &self.fit;
+        let load = match &f.payload {
+            Some(p) => format!(
+                "{:.3} kg at ({:.4}, {:.4}, {:.4}) m",
+                p.mass, p.com[0], p.com[1], p.com[2]
+            ),
+            None => "no load".into(),
+        };
+        let what = if self.replanned {
+            format!(
+                "replanned: T_nom {:.4} s -> {:.4} s",
+                self.t_nom_before, self.t_nom_after
+            )
+        } else {
+            "no significant change, plan kept".into()
+        };
+        format!(
+            "load identified at rest: {load}, link masses x {:.3} (residual {:.2} -> {:.2} N m); {what}",
+            f.link_mass_scale, f.residual_before, f.residual_after
+        )
+    }
 }
 
 impl Controller {
@@ -48,6 +90,7 @@ impl Controller {
         Ok(Controller {
             k_gamma: cfg.k_gamma(),
             observer_gain: cfg.observer_gain(),
+            identify: cfg.identify_load(),
             k_q: cfg.k_q(),
             d_q: cfg.d_q(),
             q0,
@@ -58,6 +101,7 @@ impl Controller {
             last_tau: Vector7::zeros(),
             disturbance: Vector7::zeros(),
             last_dq: None,
+            pending_identification: None,
         })
     }
 
@@ -79,6 +123,54 @@ impl Controller {
         self.last_tau = Vector7::zeros();
         self.disturbance = Vector7::zeros();
         self.last_dq = None;
+        self.pending_identification = None;
+    }
+
+    /// The settle phase ended at rest with load identification on, and [`Controller::identify_load`] has
+    /// not been called yet.
+    pub fn identification_pending(&self) -> bool {
+        self.pending_identification.is_some()
+    }
+
+    /// Load identification (`identify_load`, docs/controller.md "Load identification"): fits the load that
+    /// explains the observer's residual at the end of the settle phase and, when it differs significantly
+    /// from the model's, replaces the plan by one on the fitted load (same joint path, new TOPP) and moves
+    /// the fitted load's weight from the observer into the model. Not a tick: it allocates and takes a few
+    /// milliseconds; call it between ticks once [`Controller::identification_pending`] says so (the path
+    /// has just started, s ≈ 0). `Ok(None)` when nothing is pending or the residual was not finite; an
+    /// error when the replanning fails (the controller keeps its plan).
+    pub fn identify_load(&mut self) -> Result<Option<LoadIdentification>, PlanError> {
+        let Some((q, residual)) = self.pending_identification.take() else {
+            return Ok(None);
+        };
+        let Some(fit) = fit_load_at_rest(&self.plan.model, &q, &residual) else {
+            return Ok(None);
+        };
+        let t_nom_before = self.plan.t_nom();
+        let mut out = LoadIdentification {
+            fit,
+            replanned: false,
+            t_nom_before,
+            t_nom_after: t_nom_before,
+        };
+        if !fit.significant() {
+            return Ok(Some(out));
+        }
+        let model = self
+            .plan
+            .model
+            .with_payload(None)?
+            .perturbed(1.0, fit.link_mass_scale.clamp(0.5, 2.0))?
+            .with_payload(fit.payload)?;
+        let plan = self.plan.replanned(model)?;
+        let g_old = crate::model::gravity(&self.plan.model, &mut self.data, &q);
+        let g_new = crate::model::gravity(&plan.model, &mut self.data, &q);
+        // d̂ = ĝ − τ: the model now holds the load's weight itself.
+        self.disturbance += g_new - g_old;
+        out.replanned = true;
+        out.t_nom_after = plan.t_nom();
+        self.plan = Arc::new(plan);
+        Ok(Some(out))
     }
 
     /// One step of the disturbance observer (docs/controller.md, "Robust PVC"): the torque the
@@ -302,6 +394,11 @@ impl Controller {
                 let ramp_over = (next.ticks as f64) * dt >= self.cfg.settle_ramp_time;
                 if (settled && ramp_over) || (next.ticks as f64) * dt >= self.cfg.settle_max_time {
                     next.phase = Phase::Path;
+                    // The residual at rest is the load's weight (and the model's other errors); a settle
+                    // phase that timed out while moving says nothing about it.
+                    if self.identify && settled {
+                        self.pending_identification = Some((m.q, self.disturbance));
+                    }
                 }
             }
             Phase::Path => {

@@ -156,6 +156,7 @@ impl Parameters {
         controller.k_q = Some(controller.k_q());
         controller.d_q = Some(controller.d_q());
         controller.observer_gain = Some(controller.observer_gain());
+        controller.identify_load = Some(controller.identify_load());
         let path = match setup.path() {
             c @ PathDescription::Circle { .. } => c,
             _ => paper::circle(),

@@ -134,6 +134,27 @@ impl Run {
         let m = measurement(inputs, self.measured_pose)?;
         let before = self.controller.state().phase;
         self.last = self.controller.step(&m);
+        if self.controller.identification_pending() {
+            // Once, at the end of the settle phase: this doStep takes a few milliseconds longer.
+            match self.controller.identify_load() {
+                Ok(Some(id)) => {
+                    if log.enabled(Category::Events) {
+                        log.log(Category::Events, &format!("t = {t}: {}", id.describe()));
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    if log.enabled(Category::Warning) {
+                        log.log(
+                            Category::Warning,
+                            &format!(
+                                "t = {t}: load identification: the replanning failed ({e}); the plan is kept"
+                            ),
+                        );
+                    }
+                }
+            }
+        }
         let st = self.controller.state();
         if st.phase != before && log.enabled(Category::Events) {
             let msg = match st.phase {

@@ -36,6 +36,7 @@ pub enum Key {
     /// The PVC law, "robust" or "paper" (String).
     PvcMode,
     ObserverGain,
+    IdentifyLoad,
     CircleCenter(usize),
     CircleRadius,
     Config,
@@ -92,6 +93,7 @@ pub fn setup_key(key: Key) -> Option<&'static str> {
         Key::LookaheadTicks => "controller.lookahead_ticks",
         Key::PvcMode => "controller.pvc_mode",
         Key::ObserverGain => "controller.observer_gain",
+        Key::IdentifyLoad => "controller.identify_load",
         Key::ModelLengthScale => "model.length_scale",
         Key::ModelMassScale => "model.mass_scale",
         Key::TcpOffset => "model.tcp_offset",
@@ -330,6 +332,15 @@ pub fn table() -> Vec<Variable<Key>> {
         Some(d.observer_gain()),
         "Gain of the disturbance observer that estimates the joint torque the model does not explain; 0: \
          off; default 200 in the robust mode, 0 in the paper's",
+    )
+    .boolean(
+        "identify_load",
+        Key::IdentifyLoad,
+        PARAMETER,
+        Some(d.identify_load()),
+        "Fit the end-effector load (and a common link-mass error) to the observer's residual at the end of \
+         the settle phase and replan the profile on it (that doStep takes a few ms longer); default: on \
+         whenever the observer is",
     )
     .reals(
         "circle_center",

@@ -86,6 +86,14 @@ impl PathTick {
         }
     }
 
+    /// The law's work between ticks (the load identification after the settle phase), after the command
+    /// is sent; a line to report when it did something.
+    pub fn between_ticks(&mut self) -> Result<Option<String>, Abort> {
+        self.law
+            .between_ticks()
+            .map_err(|e| Abort::Law(e.to_string()))
+    }
+
     /// One path tick on the state `s`; the command and diagnostics are then in `self.enc`.
     pub fn tick(&mut self, s: &Sample) -> Result<PathOut, Abort> {
         if let Some(mut p) = self.pending.take() {

@@ -428,6 +428,17 @@ fn control(
                 if o.finished {
                     break;
                 }
+                match p.between_ticks() {
+                    Ok(Some(line)) => {
+                        eprintln!("{NODE}: {line}");
+                        out.status("path", &line);
+                    }
+                    Ok(None) => {}
+                    Err(abort) => {
+                        report.aborted = Some(abort);
+                        break;
+                    }
+                }
             }
             Err(abort) => {
                 report.aborted = Some(abort);
