@@ -104,6 +104,13 @@ pub struct SweepRow {
     #[serde(rename = "dP")]
     pub dp: f64,
     pub min_gamma: f64,
+    /// The load identification at the end of the settle phase (robust PVC with `identify_load`): the
+    /// fitted load mass (kg; 0: no load), the fitted link-mass scale, and whether the plan was replaced.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub identified_load_kg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub identified_link_mass_scale: Option<f64>,
+    pub replanned: bool,
     /// The acceptance criteria (robust PVC only; always computed): completed, no output beyond a limit,
     /// RMSE ≤ 5 mm (≤ 10 mm with an unmodelled load), e_max ≤ 20 mm, ΔP ≤ 40 %.
     pub passes: bool,
@@ -184,6 +191,8 @@ pub struct SweepJson {
     pub load_com: [f64; 3],
     pub summary: Vec<GroupSummary>,
     pub rows: Vec<SweepRow>,
+    /// The robust PVC ran with its load identification.
+    pub identify_load: bool,
     pub threads: usize,
     /// Wall time of the whole sweep (s).
     pub wall_time: f64,
@@ -195,6 +204,8 @@ pub struct SweepOptions {
     pub threads: usize,
     pub progress: bool,
     pub plan: PlanConfig,
+    /// The robust PVC's load identification (`ControllerConfig::identify_load`); on by default.
+    pub identify_load: bool,
 }
 
 impl Default for SweepOptions {
@@ -203,6 +214,7 @@ impl Default for SweepOptions {
             threads: tspvc_plant_sim::parallel::default_threads(),
             progress: true,
             plan: PlanConfig::default(),
+            identify_load: true,
         }
     }
 }
@@ -322,6 +334,7 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
         let k_gamma = j.kg.value(j.controller);
         let cfg = ControllerConfig {
             pvc_mode: j.mode,
+            identify_load: Some(j.mode == PvcMode::Robust && opts.identify_load),
             ..paper::controller_config(j.controller, true, Some(k_gamma))
         };
         let plant = PlantConfig {
@@ -340,6 +353,10 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
             source,
         })?;
         let m = &o.metrics;
+        let identified = match &o.identification {
+            Some(Ok(id)) => Some(id.fit),
+            _ => None,
+        };
         let mut row = SweepRow {
             controller: j.controller.number(),
             pvc_mode: j.mode,
@@ -357,6 +374,9 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
             emax_pos_mm: m.emax_pos_mm,
             dp: m.dp,
             min_gamma: m.min_gamma,
+            identified_load_kg: identified.map(|f| f.payload.map_or(0.0, |p| p.mass)),
+            identified_link_mass_scale: identified.map(|f| f.link_mass_scale),
+            replanned: matches!(&o.identification, Some(Ok(id)) if id.replanned),
             passes: false,
             failed: Vec::new(),
         };
@@ -370,6 +390,7 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
         loads,
         load_com: LOAD_COM,
         summary: summarise(&rows),
+        identify_load: opts.identify_load,
         rows,
         threads: opts.threads,
         wall_time: t0.elapsed().as_secs_f64(),
@@ -476,6 +497,56 @@ pub fn summary_table(j: &SweepJson) -> String {
     s
 }
 
+/// The table by load case: pass counts, worst metrics, and the range of what the load identification fitted.
+pub fn load_table(j: &SweepJson) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| PVC | load | runs | pass | worst RMSE [mm] | worst e_max [mm] | worst ΔP | fitted load [kg] | fitted link-mass scale |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    let range = |v: &[f64], digits: usize| match (
+        v.iter().copied().reduce(f64::min),
+        v.iter().copied().reduce(f64::max),
+    ) {
+        (Some(a), Some(b)) => format!("{a:.digits$} – {b:.digits$}"),
+        _ => "–".into(),
+    };
+    for mode in [PvcMode::Paper, PvcMode::Robust] {
+        for load in &j.loads {
+            let rows: Vec<&SweepRow> = j
+                .rows
+                .iter()
+                .filter(|r| r.pvc_mode == mode && r.load == *load)
+                .collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let worst = |f: fn(&SweepRow) -> f64| rows.iter().map(|r| f(r)).fold(0.0, f64::max);
+            let masses: Vec<f64> = rows.iter().filter_map(|r| r.identified_load_kg).collect();
+            let scales: Vec<f64> = rows
+                .iter()
+                .filter_map(|r| r.identified_link_mass_scale)
+                .collect();
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {:.2} | {:.2} | {:.1}% | {} | {} |",
+                mode_name(mode),
+                load.label(),
+                rows.len(),
+                rows.iter().filter(|r| r.passes).count(),
+                worst(|r| r.rmse_pos_mm),
+                worst(|r| r.emax_pos_mm),
+                worst(|r| r.dp) * 100.0,
+                range(&masses, 3),
+                range(&scales, 3)
+            );
+        }
+    }
+    s
+}
+
 /// `report.md`: the criteria, the summary, the failing robust runs and the heat maps.
 pub fn markdown(j: &SweepJson, figures: &[String]) -> String {
     use std::fmt::Write;
@@ -503,6 +574,14 @@ pub fn markdown(j: &SweepJson, figures: &[String]) -> String {
         DP_MAX * 100.0
     );
     s.push_str(&summary_table(j));
+    let _ = writeln!(
+        s,
+        "\n## By load case\n\nThe robust PVC {} its load identification (the load and a common link-mass \
+         error fitted to the observer's residual at the end of the settle phase, the profile replanned on \
+         them; docs/controller.md). The fitted columns give the range of what it found.\n",
+        if j.identify_load { "with" } else { "without" }
+    );
+    s.push_str(&load_table(j));
     let fails: Vec<&SweepRow> = j
         .rows
         .iter()

@@ -1,7 +1,7 @@
 //! `tspvc robustness`: the sweep of [`crate::robustness`], its JSON, report and heat maps.
 
 use crate::plots::robustness_figures;
-use crate::robustness::{markdown, run_sweep, summary_table, SweepOptions};
+use crate::robustness::{load_table, markdown, run_sweep, summary_table, SweepOptions};
 use anyhow::Context;
 use clap::Args;
 use std::path::PathBuf;
@@ -20,6 +20,9 @@ pub struct RobustnessArgs {
     /// No progress on stderr.
     #[arg(long)]
     pub quiet: bool,
+    /// The robust PVC's load identification at the end of the settle phase (false: to see what it buys).
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    pub identify_load: bool,
 }
 
 pub fn run(a: &RobustnessArgs) -> Result<(), super::CliError> {
@@ -32,6 +35,7 @@ pub fn run(a: &RobustnessArgs) -> Result<(), super::CliError> {
     let opts = SweepOptions {
         threads,
         progress: !a.quiet,
+        identify_load: a.identify_load,
         ..SweepOptions::default()
     };
     let j = run_sweep(&opts).map_err(anyhow::Error::from)?;
@@ -52,6 +56,8 @@ pub fn run(a: &RobustnessArgs) -> Result<(), super::CliError> {
     std::fs::write(&report, markdown(&j, &figures))
         .with_context(|| format!("writing {}", report.display()))?;
     print!("{}", summary_table(&j));
+    println!();
+    print!("{}", load_table(&j));
     let robust_fail = j
         .rows
         .iter()
