@@ -354,7 +354,7 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
         })?;
         let m = &o.metrics;
         let identified = match &o.identification {
-            Some(Ok(id)) => Some(id.fit),
+            Some(Ok(id)) => id.fit,
             _ => None,
         };
         let mut row = SweepRow {

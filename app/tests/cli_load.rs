@@ -111,8 +111,7 @@ fn bad_loads_are_usage_errors_that_name_the_flag_or_the_file() {
 }
 
 #[test]
-fn robustness_sweep_writes_its_files_and_the_robust_pvc_meets_the_criteria_without_an_unmodelled_load(
-) {
+fn robustness_sweep_writes_its_files_and_the_robust_pvc_meets_the_criteria() {
     let dir = std::env::temp_dir().join(format!("tspvc-robustness-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.to_str().unwrap();
@@ -140,15 +139,24 @@ fn robustness_sweep_writes_its_files_and_the_robust_pvc_meets_the_criteria_witho
     let rows = j["rows"].as_array().unwrap();
     // 3 lengths × 4 masses × 5 loads × 2 friction × 2 controllers × 2 laws × 2 k_γ.
     assert_eq!(rows.len(), 960);
-    let mut robust_known = 0;
+    let mut robust = 0;
     for r in rows {
         // No torque beyond a limit ever reaches the plant, whatever the law.
         assert_eq!(r["output_beyond_limits_steps"].as_u64(), Some(0), "{r}");
         let unmodelled =
             r["load"]["mass"].as_f64().unwrap() > 0.0 && !r["load"]["modelled"].as_bool().unwrap();
-        if r["pvc_mode"] == "robust" && !unmodelled {
-            robust_known += 1;
+        if r["pvc_mode"] == "robust" {
+            robust += 1;
             assert_eq!(r["passes"].as_bool(), Some(true), "{r}");
+            // The load identification ran; with a load the model lacks it replanned, on a mass within 10 %.
+            let fitted = f(r, "identified_load_kg");
+            if unmodelled {
+                assert_eq!(r["replanned"].as_bool(), Some(true), "{r}");
+                let m = r["load"]["mass"].as_f64().unwrap();
+                assert!((fitted - m).abs() <= 0.1 * m, "{r}");
+            }
+        } else {
+            assert!(r.get("identified_load_kg").is_none(), "{r}");
         }
         // The verdict follows from the numbers.
         let rmse_max = if unmodelled { 10.0 } else { 5.0 };
@@ -158,12 +166,13 @@ fn robustness_sweep_writes_its_files_and_the_robust_pvc_meets_the_criteria_witho
             && f(r, "dP") <= 0.4;
         assert_eq!(r["passes"].as_bool(), Some(expect), "{r}");
     }
-    assert_eq!(robust_known, 288);
+    assert_eq!(robust, 480);
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("## By load case"), "{report}");
     // The paper's law fails somewhere without any load: what the robust mode is for.
     assert!(rows.iter().any(|r| r["pvc_mode"] == "paper"
         && r["load"]["mass"].as_f64() == Some(0.0)
         && r["passes"].as_bool() == Some(false)));
-    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("![robustness_rmse.png](robustness_rmse.png)"));
     let _ = std::fs::remove_dir_all(&dir);
 }

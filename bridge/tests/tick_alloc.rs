@@ -32,11 +32,15 @@ fn counted<T>(total: &Cell<usize>, f: impl FnOnce() -> T) -> T {
 fn the_ticks_of_both_nodes_do_not_allocate() {
     let nominal = Model::panda();
     let plan = Arc::new(paper::plan(&nominal, PlanConfig::default()).unwrap());
-    let cfg = paper::controller_config(
-        tspvc_controller::config::Nullspace::JointPath,
-        true,
-        Some(12.0),
-    );
+    // The robust PVC: its observer runs in the tick, its load identification between two ticks.
+    let cfg = tspvc_controller::config::ControllerConfig {
+        pvc_mode: tspvc_controller::config::PvcMode::Robust,
+        ..paper::controller_config(
+            tspvc_controller::config::Nullspace::JointPath,
+            true,
+            Some(12.0),
+        )
+    };
     let plant = Plant::new(&nominal, PlantConfig::default(), plan.q_start()).unwrap();
     let mut core = PlantCore::new(plant, nominal.clone(), Mode::Lockstep, 5.0);
     let names = nominal.joint_names();

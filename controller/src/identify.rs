@@ -20,7 +20,7 @@
 
 use crate::model::{forward_kinematics, Data, Model, PayloadDescription, Vector7, NJ};
 use crate::model::gravity;
-use nalgebra::{Matrix5, SMatrix, Vector3, Vector5};
+use nalgebra::{Matrix5, SMatrix, Vector3, Vector4, Vector5};
 
 /// Ridge weight on the first moment across the flange axis (m c_x, m c_y), relative to the regressor's scale.
 pub const RIDGE_XY: f64 = 1e-2;
@@ -44,6 +44,9 @@ pub struct LoadFit {
     /// ‖d̂‖ (N m) before the fit and the part the fitted change leaves unexplained.
     pub residual_before: f64,
     pub residual_after: f64,
+    /// The flange axis was within 10° of the vertical: how far along it the load sits cannot be seen at
+    /// rest, and the fit puts the centre of mass at the flange plane.
+    pub axis_vertical: bool,
 }
 
 /// A fitted change below all three is not worth a replanning: load mass (kg), load first moment (kg m),
@@ -59,6 +62,35 @@ impl LoadFit {
         self.delta_mass.abs() >= SIGNIFICANT_MASS
             || Vector3::from(self.delta_moment).norm() >= SIGNIFICANT_MOMENT
             || (self.link_mass_scale - 1.0).abs() >= SIGNIFICANT_SCALE
+    }
+}
+
+/// The largest distance (m) of a fitted centre of mass from the flange that is taken as a load.
+pub const MAX_LOAD_DISTANCE: f64 = 0.5;
+/// The range of a fitted link-mass scale that is taken as one.
+pub const LINK_MASS_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
+
+impl LoadFit {
+    /// Why the fit is not taken as a model of the arm: a centre of mass farther than [`MAX_LOAD_DISTANCE`]
+    /// from the flange, or a link-mass scale outside [`LINK_MASS_SCALE_RANGE`] (the residual has another
+    /// cause: a contact, a wrong model file).
+    pub fn implausible(&self) -> Option<String> {
+        if let Some(p) = &self.payload {
+            let d = p.com().norm();
+            if d > MAX_LOAD_DISTANCE {
+                return Some(format!(
+                    "the fitted load's centre of mass lies {d:.2} m from the flange (more than {MAX_LOAD_DISTANCE} m)"
+                ));
+            }
+        }
+        let (lo, hi) = LINK_MASS_SCALE_RANGE;
+        if !(lo..=hi).contains(&self.link_mass_scale) {
+            return Some(format!(
+                "the fitted link-mass scale {:.3} is outside [{lo}, {hi}]",
+                self.link_mass_scale
+            ));
+        }
+        None
     }
 }
 
@@ -105,14 +137,26 @@ pub fn fit_load_at_rest(model: &Model, q: &Vector7, residual: &Vector7) -> Optio
     reg[(3, 3)] += RIDGE_Z * scale;
     reg[(4, 4)] += RIDGE_Z * g_links.norm_squared();
     let rhs: Vector5<f64> = a.transpose() * (-residual);
-    let theta = reg.cholesky()?.solve(&rhs);
+    let mut theta = reg.cholesky()?.solve(&rhs);
     if !theta.iter().all(|v| v.is_finite()) {
         return None;
     }
-    let after = (a * theta + residual).norm();
     let own = model.payload().copied().unwrap_or(PayloadDescription::NONE);
+    let own_moment = own.com().scale(own.mass);
+    if own.mass + theta[0] < MIN_LOAD_MASS {
+        // No load can explain it: fit with none (the model's own load removed) and the link-mass scale
+        // alone, so that the scale is the one of the model that will be planned.
+        theta[0] = -own.mass;
+        for k in 0..3 {
+            theta[1 + k] = -own_moment[k];
+        }
+        let rest = residual + a4 * Vector4::new(theta[0], theta[1], theta[2], theta[3]);
+        let gg = g_links.norm_squared();
+        theta[4] = if gg > 0.0 { -g_links.dot(&rest) / gg } else { 0.0 };
+    }
+    let after = (a * theta + residual).norm();
     let mass = own.mass + theta[0];
-    let moment = own.com().scale(own.mass) + Vector3::new(theta[1], theta[2], theta[3]);
+    let moment = own_moment + Vector3::new(theta[1], theta[2], theta[3]);
     let payload = (mass >= MIN_LOAD_MASS).then(|| {
         let c = moment / mass;
         PayloadDescription {
@@ -121,6 +165,9 @@ pub fn fit_load_at_rest(model: &Model, q: &Vector7, residual: &Vector7) -> Optio
             inertia: own.inertia,
         }
     });
+    // The flange axis within 10° of the vertical: the load's distance along it moves no gravity torque.
+    let z_f: Vector3<f64> = data_flange_axis(model, q);
+    let down = model.gravity.normalize();
     Some(LoadFit {
         payload,
         delta_mass: theta[0],
@@ -128,14 +175,21 @@ pub fn fit_load_at_rest(model: &Model, q: &Vector7, residual: &Vector7) -> Optio
         link_mass_scale: 1.0 + theta[4],
         residual_before: residual.norm(),
         residual_after: after,
+        axis_vertical: z_f.dot(&down).abs() > (10f64).to_radians().cos(),
     })
+}
+
+/// The flange's z axis in the base frame at q.
+fn data_flange_axis(model: &Model, q: &Vector7) -> Vector3<f64> {
+    let mut data = Data::new();
+    forward_kinematics(model, &mut data, q);
+    data.flange.r.column(2).into()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::Model;
-    use nalgebra::Vector4;
 
     fn panda() -> Model {
         Model::panda()
@@ -233,7 +287,23 @@ mod tests {
         let residual = gravity(&lighter, &mut d, &q) - gravity(&model, &mut d, &q);
         let fit = fit_load_at_rest(&lighter, &q, &residual).unwrap();
         assert!(fit.payload.is_none(), "{:?}", fit.payload);
-        assert!((fit.delta_mass + 2.0).abs() < 1e-3);
+        assert!((fit.delta_mass + 2.0).abs() < 1e-12);
+        // Refitted without a load: the links' scale is theirs, and the residual is explained.
+        assert!((fit.link_mass_scale - 1.0).abs() < 1e-6, "{}", fit.link_mass_scale);
+        assert!(fit.residual_after < 1e-6 * fit.residual_before);
+        // The ready pose holds the flange axis vertical.
+        assert!(fit.axis_vertical);
+        // An arm 30 % lighter than the model and no load: no load, and the scale found.
+        let light = panda().perturbed(1.0, 0.7).unwrap();
+        let residual = gravity(&model, &mut d, &q) - gravity(&light, &mut d, &q);
+        let fit = fit_load_at_rest(&model, &q, &residual).unwrap();
+        assert!(fit.payload.is_none(), "{:?}", fit.payload);
+        assert!((fit.link_mass_scale - 0.7).abs() < 1e-6, "{}", fit.link_mass_scale);
+        assert!(fit.implausible().is_none());
+        // A residual four times the arm's own weight is no load.
+        let residual = gravity(&model, &mut d, &q) * 4.0;
+        let fit = fit_load_at_rest(&model, &q, &residual).unwrap();
+        assert!(fit.implausible().unwrap().contains("link-mass scale"), "{fit:?}");
         let mut bad = Vector7::zeros();
         bad[3] = f64::NAN;
         assert!(fit_load_at_rest(&model, &q, &bad).is_none());

@@ -143,10 +143,14 @@ impl Plan {
             && model.rot_x == self.model.rot_x
             && model.theta_offset == self.model.theta_offset
             && model.flange == self.model.flange
-            && model.tcp_in_flange() == self.model.tcp_in_flange();
+            && model.tcp_in_flange() == self.model.tcp_in_flange()
+            && model.limits == self.model.limits
+            && model.gravity == self.model.gravity;
         if !same {
             return Err(PlanError::Config(
-                "replanning needs the plan's kinematics (joints, lengths, TCP); plan anew instead".into(),
+                "replanning needs the plan's kinematics, limits and gravity (joints, lengths, TCP); plan anew \
+                 instead"
+                    .into(),
             ));
         }
         let (problem, profile, sddot_scale, torque_table) =

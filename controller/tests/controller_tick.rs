@@ -321,6 +321,14 @@ fn bad_configurations_are_clear_errors() {
             &["lookahead_ticks", "at most 1000"],
         ),
         ("kp = 1.0", &["kp"]),
+        (
+            "pvc_mode = \"paper\"\nidentify_load = true",
+            &["identify_load", "observer"],
+        ),
+        (
+            "observer_gain = 0.0\nidentify_load = true",
+            &["identify_load", "observer_gain > 0"],
+        ),
     ];
     for (text, names) in cases {
         let e = ControllerConfig::from_toml_str(text)
@@ -334,6 +342,11 @@ fn bad_configurations_are_clear_errors() {
         ControllerConfig::from_toml_str("controller = 2\npvc = false\nk_gamma = 750.0").unwrap();
     assert_eq!(good.controller, Nullspace::Damping);
     assert_eq!(good.k_gamma(), 750.0);
+    // The load identification follows the observer unless set.
+    assert!(!good.identify_load());
+    assert!(ControllerConfig::default().identify_load());
+    let no = ControllerConfig::from_toml_str("identify_load = false").unwrap();
+    assert!(!no.identify_load() && no.observer_gain() > 0.0);
     let e = Plan::new(
         Model::panda(),
         paper::circle(),

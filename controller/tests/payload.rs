@@ -188,3 +188,28 @@ fn bad_loads_and_tcps_are_errors_naming_the_entry() {
         }))
         .is_err());
 }
+
+/// `Plan::replanned` on the same kinematics with a load is `Plan::new` with that load, without the IK; a
+/// model with other kinematics is refused.
+#[test]
+fn replanning_on_a_load_equals_planning_with_it() {
+    use tspvc_controller::model::PayloadDescription;
+    use tspvc_controller::paper;
+    use tspvc_controller::plan::{Plan, PlanConfig};
+    let model = Model::panda();
+    let load = Some(PayloadDescription::franka_hand());
+    let base = Plan::new(model.clone(), paper::circle(), PlanConfig::default()).unwrap();
+    let again = base.replanned(model.with_payload(load).unwrap()).unwrap();
+    let fresh = Plan::new(
+        model.with_payload(load).unwrap(),
+        paper::circle(),
+        PlanConfig::default(),
+    )
+    .unwrap();
+    assert!(again.t_nom() > base.t_nom());
+    assert!((again.t_nom() - fresh.t_nom()).abs() < 1e-12 * fresh.t_nom());
+    assert_eq!(again.profile.x, fresh.profile.x);
+    let longer = model.perturbed(1.05, 1.0).unwrap();
+    let e = base.replanned(longer).unwrap_err().to_string();
+    assert!(e.contains("kinematics"), "{e}");
+}

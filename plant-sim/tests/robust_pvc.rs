@@ -176,3 +176,53 @@ fn the_output_torque_is_the_law_saturated_at_the_limits_and_the_excess_is_counte
         );
     }
 }
+
+/// The case the load identification is for: 1 kg 0.1 m beyond the flange, unmodelled, on the exact-length
+/// model, C2 with k_γ = 0 (the sweep's worst). Without the identification the bounds cross where the load
+/// lowers the maximum-velocity curve and e_max passes 20 mm; with it the fit finds the load, the profile is
+/// replanned before the path starts, and the run meets the criteria.
+#[test]
+fn the_load_identification_replans_on_an_unmodelled_1_kg_load() {
+    let plant = PlantConfig {
+        payload: Some(PayloadDescription::NONE.with_parts(Some(1.0), Some([0.0, 0.0, 0.1]), None)),
+        ..PlantConfig::default()
+    };
+    let with = |identify: bool| {
+        let cfg = ControllerConfig {
+            pvc_mode: PvcMode::Robust,
+            identify_load: Some(identify),
+            ..paper::controller_config(Nullspace::Damping, true, Some(0.0))
+        };
+        run(
+            &exact_plan(),
+            &Model::panda(),
+            &cfg,
+            &plant,
+            &RunLimits::default(),
+            false,
+        )
+        .unwrap()
+    };
+    let off = with(false);
+    assert!(off.identification.is_none());
+    assert!(
+        off.metrics.emax_pos_mm > 20.0,
+        "without the identification: {:?}",
+        off.metrics
+    );
+    let on = with(true);
+    let id = on.identification.clone().unwrap().unwrap();
+    assert!(id.replanned && id.kept_because.is_none(), "{id:?}");
+    let fit = id.fit.unwrap();
+    let p = fit.payload.unwrap();
+    // The exact model and nominal masses: the fit finds the load itself, on the flange axis.
+    assert!((p.mass - 1.0).abs() < 0.02, "{id:?}");
+    assert!((p.com[2] - 0.1).abs() < 0.005 && p.com[0].abs() < 1e-3, "{id:?}");
+    assert!((fit.link_mass_scale - 1.0).abs() < 0.02, "{id:?}");
+    assert!(!fit.axis_vertical);
+    assert!(id.t_nom_after > id.t_nom_before, "{id:?}");
+    assert_passes(&on, 10.0, "with the identification");
+    // ΔP counts against the first plan's T_nom.
+    let t_nom = exact_plan().t_nom();
+    assert!((on.metrics.dp - (on.metrics.t / t_nom - 1.0)).abs() < 1e-9);
+}

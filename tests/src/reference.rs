@@ -7,7 +7,8 @@
 //! `pvc_mode = Robust` on the plan
 //! `paper::plan(&Model::panda(), PlanConfig::default())` (the paper's circle on the Panda with lengths ×
 //! 1.05), against `PlantConfig::default()`, from rest at `plan.q_start()`; each tick `m = plant.measure();
-//! cmd = controller.step(&m); plant.step(&cmd.tau)`, until 100 ticks after s = 1. The FMUs with their
+//! cmd = controller.step(&m); plant.step(&cmd.tau)`, with the load identification between the two ticks where
+//! the settle phase ends, until 100 ticks after s = 1. The FMUs with their
 //! default parameters are the same scenario, so the co-simulation must give the same torques tick by tick.
 
 use crate::host::{Fmu, HostFmu, Instance, OK};
@@ -237,6 +238,11 @@ pub fn cosim_controller_library_with_plant_fmu(
             }),
         };
         let cmd = ctrl.step(&m);
+        // Between two ticks, as `tspvc_plant_sim::run::run` does: the load identification once the settle
+        // phase is over.
+        if ctrl.identification_pending() {
+            ctrl.identify_load().unwrap();
+        }
         let tau: [f64; NJ] = std::array::from_fn(|i| cmd.tau[i]);
         assert_eq!(p.set_real(&plant_tau, &tau), OK);
         assert_eq!(p.do_step(t, h), OK, "{:?}", p.last_error());

@@ -334,13 +334,23 @@ fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], payload: (f64, [
 #[test]
 fn tau_stays_inside_the_limits_against_an_unmodelled_load_and_the_payload_parameters_model_it() {
     let one_kg = (1.0, [0.0, 0.0, 0.1]);
-    let unmodelled = saturated_ticks_against_a_loaded_plant(&[], one_kg);
+    let unmodelled =
+        saturated_ticks_against_a_loaded_plant(&[("identify_load", "false")], one_kg);
+    let identified = saturated_ticks_against_a_loaded_plant(&[], one_kg);
     let paper = saturated_ticks_against_a_loaded_plant(&[("pvc_mode", "paper")], one_kg);
     let modelled = saturated_ticks_against_a_loaded_plant(
-        &[("payload_mass", "1.0"), ("payload_com[3]", "0.1")],
+        &[("payload_mass", "1.0"), ("payload_com[3]", "0.1"), ("identify_load", "false")],
         one_kg,
     );
-    println!("saturated ticks: robust {unmodelled}, paper {paper}, robust with the load modelled {modelled}");
+    println!(
+        "saturated ticks: robust {unmodelled}, with its load identification {identified}, paper {paper}, \
+         robust with the load modelled {modelled}"
+    );
+    // The identification (the FMU's default) does what modelling the load does.
+    assert!(
+        identified * 4 < unmodelled,
+        "identified {identified}, unmodelled {unmodelled}"
+    );
     assert!(
         unmodelled > 0 && paper > 0,
         "the case must saturate to test anything"

@@ -42,15 +42,27 @@ pub struct Controller {
     /// Load identification: on, and the pose and residual at the end of the settle phase until the owner
     /// calls [`Controller::identify_load`].
     identify: bool,
-    pending_identification: Option<(Vector7, Vector7)>,
+    pending_identification: Option<PendingIdentification>,
+}
+
+/// What the settle phase left for [`Controller::identify_load`].
+#[derive(Clone, Copy, Debug)]
+enum PendingIdentification {
+    /// The pose and the observer's residual at rest.
+    AtRest(Vector7, Vector7),
+    /// The settle phase timed out with the arm still moving: nothing to fit.
+    TimedOut,
 }
 
 /// What [`Controller::identify_load`] found and did.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct LoadIdentification {
-    pub fit: LoadFit,
-    /// The plan was replaced by one on the fitted load (the change was significant, [`LoadFit::significant`]).
+    /// The fit (`None`: the settle phase timed out before the arm was at rest, or the residual was not finite).
+    pub fit: Option<LoadFit>,
+    /// The plan was replaced by one on the fitted load and link-mass scale.
     pub replanned: bool,
+    /// Why not, when it was not.
+    pub kept_because: Option<String>,
     /// T_nom of the profile before and after (equal when not replanned).
     pub t_nom_before: f64,
     pub t_nom_after: f64,
@@ -59,7 +71,17 @@ pub struct LoadIdentification {
 impl LoadIdentification {
     /// One line for a log: what was found, and whether the plan changed.
     pub fn describe(&self) -> String {
-        let f = &self.fit;
+        let what = match (&self.kept_because, self.replanned) {
+            (_, true) => format!(
+                "replanned: T_nom {:.4} s -> {:.4} s",
+                self.t_nom_before, self.t_nom_after
+            ),
+            (Some(why), false) => format!("plan kept: {why}"),
+            (None, false) => "plan kept".into(),
+        };
+        let Some(f) = &self.fit else {
+            return format!("load identification: nothing fitted; {what}");
+        };
         let load = match &f.payload {
             Some(p) => format!(
                 "{:.3} kg at ({:.4}, {:.4}, {:.4}) m",
@@ -67,16 +89,13 @@ impl LoadIdentification {
             ),
             None => "no load".into(),
         };
-        let what = if self.replanned {
-            format!(
-                "replanned: T_nom {:.4} s -> {:.4} s",
-                self.t_nom_before, self.t_nom_after
-            )
+        let axis = if f.axis_vertical && f.payload.is_some() {
+            " (the flange axis is vertical: how far along it the load sits cannot be seen at rest, taken at the flange)"
         } else {
-            "no significant change, plan kept".into()
+            ""
         };
         format!(
-            "load identified at rest: {load}, link masses x {:.3} (residual {:.2} -> {:.2} N m); {what}",
+            "load identified at rest: {load}{axis}, link masses x {:.3} (residual {:.2} -> {:.2} N m); {what}",
             f.link_mass_scale, f.residual_before, f.residual_after
         )
     }
@@ -126,8 +145,8 @@ impl Controller {
         self.pending_identification = None;
     }
 
-    /// The settle phase ended at rest with load identification on, and [`Controller::identify_load`] has
-    /// not been called yet.
+    /// The settle phase ended with load identification on, and [`Controller::identify_load`] has not been
+    /// called yet.
     pub fn identification_pending(&self) -> bool {
         self.pending_identification.is_some()
     }
@@ -137,30 +156,45 @@ impl Controller {
     /// from the model's, replaces the plan by one on the fitted load (same joint path, new TOPP) and moves
     /// the fitted load's weight from the observer into the model. Not a tick: it allocates and takes a few
     /// milliseconds; call it between ticks once [`Controller::identification_pending`] says so (the path
-    /// has just started, s ≈ 0). `Ok(None)` when nothing is pending or the residual was not finite; an
-    /// error when the replanning fails (the controller keeps its plan).
+    /// has just started, s = 0, ṡ = 0). `Ok(None)` when nothing is pending; the plan is kept, and
+    /// [`LoadIdentification::kept_because`] says why, when the settle phase timed out while the arm moved,
+    /// the fit is implausible ([`LoadFit::implausible`]) or changes nothing significant; an error when the
+    /// replanning fails (the controller keeps its plan).
     pub fn identify_load(&mut self) -> Result<Option<LoadIdentification>, PlanError> {
-        let Some((q, residual)) = self.pending_identification.take() else {
-            return Ok(None);
-        };
-        let Some(fit) = fit_load_at_rest(&self.plan.model, &q, &residual) else {
+        let Some(pending) = self.pending_identification.take() else {
             return Ok(None);
         };
         let t_nom_before = self.plan.t_nom();
         let mut out = LoadIdentification {
-            fit,
+            fit: None,
             replanned: false,
+            kept_because: None,
             t_nom_before,
             t_nom_after: t_nom_before,
         };
+        let PendingIdentification::AtRest(q, residual) = pending else {
+            out.kept_because =
+                Some("the settle phase timed out before the arm was at rest, nothing to fit".into());
+            return Ok(Some(out));
+        };
+        let Some(fit) = fit_load_at_rest(&self.plan.model, &q, &residual) else {
+            out.kept_because = Some("the residual at rest was not finite".into());
+            return Ok(Some(out));
+        };
+        out.fit = Some(fit);
+        if let Some(why) = fit.implausible() {
+            out.kept_because = Some(why);
+            return Ok(Some(out));
+        }
         if !fit.significant() {
+            out.kept_because = Some("no significant change".into());
             return Ok(Some(out));
         }
         let model = self
             .plan
             .model
             .with_payload(None)?
-            .perturbed(1.0, fit.link_mass_scale.clamp(0.5, 2.0))?
+            .perturbed(1.0, fit.link_mass_scale)?
             .with_payload(fit.payload)?;
         let plan = self.plan.replanned(model)?;
         let g_old = crate::model::gravity(&self.plan.model, &mut self.data, &q);
@@ -396,8 +430,12 @@ impl Controller {
                     next.phase = Phase::Path;
                     // The residual at rest is the load's weight (and the model's other errors); a settle
                     // phase that timed out while moving says nothing about it.
-                    if self.identify && settled {
-                        self.pending_identification = Some((m.q, self.disturbance));
+                    if self.identify {
+                        self.pending_identification = Some(if settled {
+                            PendingIdentification::AtRest(m.q, self.disturbance)
+                        } else {
+                            PendingIdentification::TimedOut
+                        });
                     }
                 }
             }

@@ -119,7 +119,8 @@ impl Run {
         self.last.diag.saturated
     }
 
-    /// One tick on the measurement of the inputs (no allocation unless a message is logged).
+    /// One tick on the measurement of the inputs (no allocation unless a message is logged, or on the one
+    /// step where the settle phase ends and the load identification replans).
     pub fn step(
         &mut self,
         inputs: &[f64; IN_LEN],
