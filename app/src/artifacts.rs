@@ -9,7 +9,7 @@ use tspvc_controller::model::{Limits, NJ};
 use tspvc_controller::paper::SCENARIOS;
 use tspvc_controller::path::PosePath;
 use tspvc_plant_sim::parallel::parallel_map;
-use tspvc_plant_sim::run::{RunOutcome, TickRecord};
+use tspvc_plant_sim::run::{RunEvent, RunOutcome, TickRecord};
 use tspvc_record::TickRecorder;
 
 /// A failure while writing files; names the file.
@@ -28,10 +28,18 @@ fn err(path: &Path, e: impl std::fmt::Display) -> ArtifactError {
 }
 
 /// Writes every tick of a run to an MCAP file.
-pub fn write_mcap(path: &Path, records: &[TickRecord]) -> Result<(), ArtifactError> {
+pub fn write_mcap(
+    path: &Path,
+    records: &[TickRecord],
+    events: &[RunEvent],
+) -> Result<(), ArtifactError> {
     let mut rec = TickRecorder::create(path).map_err(|e| err(path, e))?;
     for r in records {
         rec.write_tick(r).map_err(|e| err(path, e))?;
+    }
+    for e in events {
+        rec.write_event(e.time, e.level, "tspvc run", &e.message)
+            .map_err(|x| err(path, x))?;
     }
     rec.finish().map_err(|e| err(path, e))?;
     Ok(())
@@ -113,7 +121,7 @@ pub fn write_study_files(
             let r = &json.scenarios[si].runs[ri];
             let stem = run_stem(SCENARIOS[si].key, r.controller, r.pvc);
             let mcap = out.join(format!("{stem}.mcap"));
-            write_mcap(&mcap, &o.records)?;
+            write_mcap(&mcap, &o.records, &o.events)?;
             let title = format!(
                 "{}: Controller {}{}",
                 SCENARIOS[si].name,

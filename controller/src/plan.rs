@@ -20,8 +20,9 @@ pub struct PlanConfig {
     pub scheme: Scheme,
     /// Add the model's joint velocity limits to the TOPP (the paper's simulation used torque limits only).
     pub velocity_limits: bool,
-    /// Joint acceleration limits (rad/s²) to add, per joint; none by default.
-    pub acceleration_limits: Option<[f64; NJ]>,
+    /// Joint acceleration limits to add: seven values (rad/s²), or `"model"` for the model file's `qdd_max`;
+    /// none by default.
+    pub acceleration_limits: Option<AccelerationLimits>,
     /// Path speed at s = 0 and s = 1 (rest to rest by default).
     pub sdot_start: f64,
     pub sdot_end: f64,
@@ -29,6 +30,53 @@ pub struct PlanConfig {
     /// margin); the controller's bounds keep the full limits), so that feedback and discretization have room.
     /// 0, the paper's setting, by default.
     pub torque_margin: f64,
+}
+
+/// Where a plan's joint acceleration limits come from.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum AccelerationLimits {
+    /// Seven values (rad/s²).
+    Values([f64; NJ]),
+    /// The model's `qdd_max` (TOML: `acceleration_limits = "model"`).
+    From(LimitSource),
+}
+
+/// A named source of limits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LimitSource {
+    Model,
+}
+
+impl AccelerationLimits {
+    /// The limits in force on `model`; an error naming the first joint whose model has no `qdd_max` or whose
+    /// value is not positive.
+    pub fn resolve(&self, model: &Model) -> Result<[f64; NJ], PlanError> {
+        let v = match self {
+            AccelerationLimits::Values(v) => *v,
+            AccelerationLimits::From(LimitSource::Model) => {
+                let a = model.limits.qdd_max;
+                if let Some(i) = (0..NJ).find(|&i| !a[i].is_finite()) {
+                    return Err(PlanError::Config(format!(
+                        "acceleration_limits = \"model\": the model ({}) gives no qdd_max for joint {} ({})",
+                        model.name,
+                        i + 1,
+                        model.joint_names()[i]
+                    )));
+                }
+                std::array::from_fn(|i| a[i])
+            }
+        };
+        if let Some(i) = (0..NJ).find(|&i| !(v[i].is_finite() && v[i] > 0.0)) {
+            return Err(PlanError::Config(format!(
+                "acceleration_limits: joint {} must be a finite positive number, got {}",
+                i + 1,
+                v[i]
+            )));
+        }
+        Ok(v)
+    }
 }
 
 impl Default for PlanConfig {
@@ -189,8 +237,8 @@ impl Plan {
             ToppProblem::from_joint_path(&reduced, grid, &q, &dq, &ddq, cfg.velocity_limits)?
                 .with_scheme(cfg.scheme)
                 .with_speeds(cfg.sdot_start, cfg.sdot_end);
-        if let Some(a) = cfg.acceleration_limits {
-            problem.add_acceleration_limits(&dq, &ddq, &a)?;
+        if let Some(a) = &cfg.acceleration_limits {
+            problem.add_acceleration_limits(&dq, &ddq, &a.resolve(model)?)?;
         }
         done(PlanStage::Coefficients);
         let profile = topp::solve(&problem)?;

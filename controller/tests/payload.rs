@@ -213,3 +213,58 @@ fn replanning_on_a_load_equals_planning_with_it() {
     let e = base.replanned(longer).unwrap_err().to_string();
     assert!(e.contains("kinematics"), "{e}");
 }
+
+/// The model file's optional qdd_max and dtau_max: the bundled Panda has Franka's values, a bad value is an
+/// error naming the joint, and a plan can take them (`acceleration_limits = "model"`).
+#[test]
+fn acceleration_and_torque_rate_limits_in_the_model_file() {
+    use tspvc_controller::paper;
+    use tspvc_controller::plan::{AccelerationLimits, LimitSource, Plan, PlanConfig};
+    let m = Model::panda();
+    assert_eq!(
+        m.limits.qdd_max.as_slice(),
+        &[15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]
+    );
+    assert!(m.limits.dtau_max.iter().all(|&v| v == 1000.0));
+    let mut d = m.description.clone();
+    d.joint[3].qdd_max = Some(-1.0);
+    let e = Model::from_description(d, "arm.toml").unwrap_err().to_string();
+    assert!(e.contains("joint 4") && e.contains("qdd_max") && e.contains("arm.toml"), "{e}");
+    let mut d = m.description.clone();
+    d.joint[5].dtau_max = Some(f64::NAN);
+    let e = Model::from_description(d, "arm.toml").unwrap_err().to_string();
+    assert!(e.contains("joint 6") && e.contains("dtau_max"), "{e}");
+    // Absent: +inf, and a plan that asks for the model's limits says which joint lacks one.
+    let mut d = m.description.clone();
+    d.joint[1].qdd_max = None;
+    let bare = Model::from_description(d, "arm.toml").unwrap();
+    assert!(bare.limits.qdd_max[1].is_infinite());
+    let from_model = PlanConfig {
+        acceleration_limits: Some(AccelerationLimits::From(LimitSource::Model)),
+        velocity_limits: true,
+        ..PlanConfig::default()
+    };
+    let e = Plan::new(bare, paper::circle(), from_model.clone())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("qdd_max") && e.contains("joint 2"), "{e}");
+    // The model's limits are the seven numbers given by hand.
+    let by_hand = PlanConfig {
+        acceleration_limits: Some(AccelerationLimits::Values([
+            15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0,
+        ])),
+        ..from_model.clone()
+    };
+    let a = Plan::new(m.clone(), paper::circle(), from_model).unwrap();
+    let b = Plan::new(m.clone(), paper::circle(), by_hand).unwrap();
+    assert_eq!(a.t_nom(), b.t_nom());
+    // The paper's experiment: T_nom ≈ 2.126 s (Table III's T/(1 + ΔP)) on the exact model with the velocity
+    // and acceleration limits.
+    assert!((a.t_nom() / 2.126 - 1.0).abs() < 0.03, "T_nom {}", a.t_nom());
+    // The TOML spelling.
+    let cfg: PlanConfig = toml::from_str("acceleration_limits = \"model\"").unwrap();
+    assert_eq!(
+        cfg.acceleration_limits,
+        Some(AccelerationLimits::From(LimitSource::Model))
+    );
+}

@@ -103,6 +103,9 @@ impl PlantFmu {
             saturate_torque: self.saturate_torque,
             friction: self.friction,
             payload: self.payload,
+            // The robot's behaviours (torque-rate limiter, safety stop, noise, true TCP) are not FMU
+            // parameters yet: off, as before.
+            ..PlantConfig::default()
         }
     }
 

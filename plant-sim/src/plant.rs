@@ -1,11 +1,14 @@
 //! The simulated plant: the true Panda (nominal model × perturbation, with the load it carries), forward dynamics integrated with RK4
 //! over each control interval with the torque held, actuator saturation, optional Gaz et al. friction, joint
-//! limit monitoring, and the measured TCP pose and twist from the true kinematics.
+//! limit monitoring, and the measured TCP pose and twist from the true kinematics. Switchable, as the real
+//! robot behaves: the torque-rate limiter of libfranka 0.9, the safety stop on a joint velocity or position
+//! limit, Gaussian noise on the measured joint velocity, a true TCP other than the nominal one.
 
 use serde::{Deserialize, Serialize};
 use tspvc_controller::controller::Measurement;
 use tspvc_controller::model::{
-    forward_dynamics, friction_torque, rk4_increment, Data, Model, PayloadDescription, Vector7, NJ,
+    forward_dynamics, friction_torque, gravity, rk4_increment, Data, Model, PayloadDescription,
+    Vector7, NJ,
 };
 
 /// Settings of the plant.
@@ -29,6 +32,21 @@ pub struct PlantConfig {
     /// robot's load, scaled, when absent.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub payload: Option<PayloadDescription>,
+    /// The torque-rate limiter of libfranka 0.9 (`limitRate`): the applied torque moves at most
+    /// `dtau_max`·dt per step from the last applied one (the model file's `dtau_max`; from the gravity torque
+    /// of the start pose, which the robot holds before control starts). Clipped steps are counted.
+    pub torque_rate_limit: bool,
+    /// The robot's reflex: a step that ends with a joint beyond its velocity or position limit stops the
+    /// robot (brakes: the state freezes at rest); [`Plant::stopped`] says where.
+    pub safety_stop: bool,
+    /// Standard deviation (rad/s) of the Gaussian noise on the measured joint velocity; 0: none.
+    pub dq_noise_std: f64,
+    /// Seed of that noise.
+    pub noise_seed: u64,
+    /// The true TCP offset along the flange z axis (m), replacing the nominal robot's (a tool longer than
+    /// the model's); the measured TCP pose is at it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tcp_offset: Option<f64>,
 }
 
 impl Default for PlantConfig {
@@ -41,7 +59,49 @@ impl Default for PlantConfig {
             saturate_torque: true,
             friction: false,
             payload: None,
+            torque_rate_limit: false,
+            safety_stop: false,
+            dq_noise_std: 0.0,
+            noise_seed: 1,
+            tcp_offset: None,
         }
+    }
+}
+
+/// Which limit a safety stop was for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopKind {
+    Velocity,
+    Position,
+}
+
+/// Where and why the robot stopped (the safety stop of [`PlantConfig::safety_stop`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SafetyStop {
+    /// 1-based joint number.
+    pub joint: usize,
+    pub kind: StopKind,
+    /// The joint's velocity (rad/s) or position (rad) at the stop, and the limit it passed.
+    pub value: f64,
+    pub limit: f64,
+    /// Plant time at the end of the step (s).
+    pub t: f64,
+}
+
+impl SafetyStop {
+    /// "joint 4 velocity 2.310 > 2.175 rad/s at t = 0.730 s" (the speed, its sign dropped), or "joint 2
+    /// position -1.770 < -1.763 rad at …".
+    pub fn describe(&self) -> String {
+        let (what, unit, value, cmp) = match self.kind {
+            StopKind::Velocity => ("velocity", "rad/s", self.value.abs(), ">"),
+            StopKind::Position if self.value < self.limit => ("position", "rad", self.value, "<"),
+            StopKind::Position => ("position", "rad", self.value, ">"),
+        };
+        format!(
+            "joint {} {what} {value:.3} {cmp} {:.3} {unit} at t = {:.3} s",
+            self.joint, self.limit, self.t
+        )
     }
 }
 
@@ -66,6 +126,9 @@ pub struct PlantCounters {
     pub position_limit_steps: u64,
     /// Steps ending with some joint faster than its velocity limit.
     pub velocity_limit_steps: u64,
+    /// Steps in which the torque-rate limiter clipped the torque.
+    #[serde(default)]
+    pub rate_limited_steps: u64,
 }
 
 /// The simulated robot.
@@ -80,6 +143,11 @@ pub struct Plant {
     /// The torque applied in the last step (after saturation).
     pub tau_applied: Vector7,
     pub counters: PlantCounters,
+    /// The safety stop, once it happened.
+    pub stopped: Option<SafetyStop>,
+    /// The torque the rate limiter moves from (the last applied one).
+    rate_ref: Vector7,
+    noise: u64,
 }
 
 impl Plant {
@@ -108,15 +176,41 @@ impl Plant {
                 .with_payload(Some(p))
                 .map_err(|e| PlantError::Config(e.to_string()))?;
         }
+        if let Some(o) = cfg.tcp_offset {
+            model = model
+                .with_tcp_offset(o)
+                .map_err(|e| PlantError::Config(format!("tcp_offset: {e}")))?;
+        }
+        if !(cfg.dq_noise_std.is_finite() && cfg.dq_noise_std >= 0.0) {
+            return Err(PlantError::Config(format!(
+                "dq_noise_std must be a finite non-negative number, got {}",
+                cfg.dq_noise_std
+            )));
+        }
+        if cfg.torque_rate_limit {
+            if let Some(i) = (0..NJ).find(|&i| !model.limits.dtau_max[i].is_finite()) {
+                return Err(PlantError::Config(format!(
+                    "torque_rate_limit needs dtau_max in the model file; joint {} ({}) has none",
+                    i + 1,
+                    model.joint_names()[i]
+                )));
+            }
+        }
+        let mut data = Data::new();
+        let rate_ref = gravity(&model, &mut data, &q0);
         Ok(Plant {
             model,
+            // Zero would make the stream of a zero seed constant.
+            noise: cfg.noise_seed.max(1),
             cfg,
-            data: Data::new(),
+            data,
             q: q0,
             dq: Vector7::zeros(),
             t: 0.0,
             tau_applied: Vector7::zeros(),
             counters: PlantCounters::default(),
+            stopped: None,
+            rate_ref,
         })
     }
 
@@ -131,11 +225,33 @@ impl Plant {
         self.t = 0.0;
         self.tau_applied = Vector7::zeros();
         self.counters = PlantCounters::default();
+        self.stopped = None;
+        self.rate_ref = gravity(&self.model, &mut self.data, &q);
     }
 
-    /// The measurement: joint state and the TCP pose and twist from the true kinematics.
+    /// The measurement: joint state and the TCP pose and twist from the true kinematics (the TCP twist from
+    /// the true q̇; the noise of [`PlantConfig::dq_noise_std`] is on the measured q̇ only).
     pub fn measure(&mut self) -> Measurement {
-        Measurement::from_model(&self.model, &mut self.data, &self.q, &self.dq)
+        let mut m = Measurement::from_model(&self.model, &mut self.data, &self.q, &self.dq);
+        if self.cfg.dq_noise_std > 0.0 {
+            for i in 0..NJ {
+                m.dq[i] += self.cfg.dq_noise_std * self.gaussian();
+            }
+        }
+        m
+    }
+
+    /// A standard normal sample (xorshift64* and Box–Muller; deterministic from the seed).
+    fn gaussian(&mut self) -> f64 {
+        let mut uniform = || {
+            let x = &mut self.noise;
+            *x ^= *x >> 12;
+            *x ^= *x << 25;
+            *x ^= *x >> 27;
+            ((x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (u1, u2) = (uniform(), uniform());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
     fn accel(&mut self, q: &Vector7, dq: &Vector7, tau: &Vector7) -> Option<Vector7> {
@@ -155,12 +271,33 @@ impl Plant {
             });
         }
         let lim = self.model.limits;
+        if self.stopped.is_some() {
+            // Stopped: the brakes hold the arm; time goes on.
+            self.dq = Vector7::zeros();
+            self.t += self.cfg.dt;
+            self.tau_applied = Vector7::zeros();
+            self.counters.steps += 1;
+            return Ok(());
+        }
         let mut applied = *tau;
+        if self.cfg.torque_rate_limit {
+            let mut clipped = false;
+            for i in 0..NJ {
+                let d = lim.dtau_max[i] * self.cfg.dt;
+                let c = applied[i].clamp(self.rate_ref[i] - d, self.rate_ref[i] + d);
+                clipped |= c != applied[i];
+                applied[i] = c;
+            }
+            if clipped {
+                self.counters.rate_limited_steps += 1;
+            }
+        }
         if self.cfg.saturate_torque {
+            let before = applied;
             for i in 0..NJ {
                 applied[i] = applied[i].clamp(lim.tau_min[i], lim.tau_max[i]);
             }
-            if applied != *tau {
+            if applied != before {
                 self.counters.saturated_steps += 1;
             }
         }
@@ -178,12 +315,38 @@ impl Plant {
         }
         self.t += self.cfg.dt;
         self.tau_applied = applied;
+        self.rate_ref = applied;
         self.counters.steps += 1;
-        if (0..NJ).any(|i| self.q[i] < lim.q_min[i] || self.q[i] > lim.q_max[i]) {
+        let pos = (0..NJ).find(|&i| self.q[i] < lim.q_min[i] || self.q[i] > lim.q_max[i]);
+        let vel = (0..NJ).find(|&i| self.dq[i].abs() > lim.qd_max[i]);
+        if pos.is_some() {
             self.counters.position_limit_steps += 1;
         }
-        if (0..NJ).any(|i| self.dq[i].abs() > lim.qd_max[i]) {
+        if vel.is_some() {
             self.counters.velocity_limit_steps += 1;
+        }
+        if self.cfg.safety_stop {
+            self.stopped = match (vel, pos) {
+                (Some(i), _) => Some(SafetyStop {
+                    joint: i + 1,
+                    kind: StopKind::Velocity,
+                    value: self.dq[i],
+                    limit: lim.qd_max[i],
+                    t: self.t,
+                }),
+                (None, Some(i)) => Some(SafetyStop {
+                    joint: i + 1,
+                    kind: StopKind::Position,
+                    value: self.q[i],
+                    limit: if self.q[i] < lim.q_min[i] {
+                        lim.q_min[i]
+                    } else {
+                        lim.q_max[i]
+                    },
+                    t: self.t,
+                }),
+                (None, None) => None,
+            };
         }
         Ok(())
     }

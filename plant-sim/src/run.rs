@@ -1,6 +1,6 @@
 //! One closed-loop run: a controller on a plan against the plant, with the metrics of the paper's tables.
 
-use crate::plant::{Plant, PlantConfig, PlantCounters, PlantError};
+use crate::plant::{Plant, PlantConfig, PlantCounters, PlantError, SafetyStop};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -60,6 +60,40 @@ pub struct RunMetrics {
     pub ticks: u64,
     /// Ticks spent settling at s = 0 before the clock started.
     pub settle_ticks: u64,
+    /// The plant's safety stop, when it stopped the run ([`PlantConfig::safety_stop`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<StopReport>,
+}
+
+/// A safety stop as the metrics record it: where on the path, and the line a log prints.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StopReport {
+    #[serde(flatten)]
+    pub stop: SafetyStop,
+    /// The path parameter of the tick whose step ended in the stop.
+    pub s: f64,
+    /// "stopped: joint 4 velocity 2.310 > 2.175 rad/s at t = 0.730 s, s = 0.341".
+    pub message: String,
+}
+
+impl StopReport {
+    pub fn new(stop: SafetyStop, s: f64) -> StopReport {
+        StopReport {
+            message: format!("stopped: {}, s = {s:.3}", stop.describe()),
+            stop,
+            s,
+        }
+    }
+}
+
+/// An event of a run, for its log and its recording.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunEvent {
+    /// Simulated time since the start of the run (s).
+    pub time: f64,
+    /// Foxglove's log levels: 2 info, 3 warning, 4 error.
+    pub level: u8,
+    pub message: String,
 }
 
 /// A finished run.
@@ -71,6 +105,8 @@ pub struct RunOutcome {
     /// What the controller's load identification found at the end of the settle phase (when on), or why
     /// its replanning failed (the run went on with the plan it had).
     pub identification: Option<Result<LoadIdentification, String>>,
+    /// The load identification's line and the safety stop, in time order.
+    pub events: Vec<RunEvent>,
 }
 
 /// A run failure (configuration or a diverging plant).
@@ -126,6 +162,8 @@ pub fn run(
     );
     let mut records = Vec::new();
     let mut identification = None;
+    let mut stopped = None;
+    let mut events = Vec::new();
     loop {
         let m: Measurement = plant.measure();
         let cmd = controller.step(&m);
@@ -133,10 +171,27 @@ pub fn run(
             break;
         }
         if controller.identification_pending() {
-            identification = controller
-                .identify_load()
-                .map_err(|e| e.to_string())
-                .transpose();
+            let id = controller.identify_load();
+            events.push(match &id {
+                Ok(Some(id)) => RunEvent {
+                    time: plant.t,
+                    level: 2,
+                    message: id.describe(),
+                },
+                Ok(None) => RunEvent {
+                    time: plant.t,
+                    level: 2,
+                    message: "load identification: nothing pending".into(),
+                },
+                Err(e) => RunEvent {
+                    time: plant.t,
+                    level: 3,
+                    message: format!(
+                        "load identification: the replanning failed ({e}); the plan is kept"
+                    ),
+                },
+            });
+            identification = id.map_err(|e| e.to_string()).transpose();
         }
         let tcp = m
             .tcp
@@ -161,16 +216,29 @@ pub fn run(
                 r_d,
             });
         }
+        if let Some(stop) = plant.stopped {
+            let report = StopReport::new(stop, cmd.diag.s);
+            events.push(RunEvent {
+                time: plant.t,
+                level: 4,
+                message: report.message.clone(),
+            });
+            stopped = Some(report);
+            break;
+        }
         if acc.should_stop(controller.state().phase) {
             break;
         }
     }
     let st = controller.state();
+    let mut metrics = acc.finish(st.t_end, st.infeasible_ticks);
+    metrics.stopped = stopped;
     Ok(RunOutcome {
-        metrics: acc.finish(st.t_end, st.infeasible_ticks),
+        metrics,
         records,
         counters: plant.counters,
         identification,
+        events,
     })
 }
 
@@ -293,6 +361,7 @@ impl MetricsAccumulator {
             position_limit_ticks: self.pos_ticks,
             ticks: self.path_ticks,
             settle_ticks: self.settle_ticks,
+            stopped: None,
         }
     }
 }

@@ -226,3 +226,21 @@ fn the_load_identification_replans_on_an_unmodelled_1_kg_load() {
     let t_nom = exact_plan().t_nom();
     assert!((on.metrics.dp - (on.metrics.t / t_nom - 1.0)).abs() < 1e-9);
 }
+
+/// Velocity noise on the measurement (0.01 rad/s, several times a Panda's): the identification fits the
+/// settle phase's average of the observer's estimate, so the load is still found within 10 % and the run
+/// passes.
+#[test]
+fn the_load_identification_survives_velocity_noise() {
+    let plant = PlantConfig {
+        payload: Some(PayloadDescription::NONE.with_parts(Some(1.0), Some([0.0, 0.0, 0.1]), None)),
+        dq_noise_std: 0.01,
+        noise_seed: 3,
+        ..PlantConfig::default()
+    };
+    let o = go(&study_plan(), Nullspace::JointPath, PvcMode::Robust, 12.0, &plant, false);
+    let id = o.identification.clone().unwrap().unwrap();
+    let p = id.fit.unwrap().payload.unwrap();
+    assert!(id.replanned && (p.mass - 1.0).abs() < 0.1, "{id:?}");
+    assert_passes(&o, 10.0, "1 kg unmodelled with velocity noise");
+}

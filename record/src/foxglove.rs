@@ -44,6 +44,17 @@ pub(crate) struct FrameTransformMsg<'a> {
     pub(crate) rotation: Xyzw,
 }
 
+/// Foxglove's `Log` message (level 1 debug, 2 info, 3 warning, 4 error, 5 fatal).
+#[derive(Serialize)]
+pub(crate) struct LogMsg<'a> {
+    pub(crate) timestamp: JsonTime,
+    pub(crate) level: u8,
+    pub(crate) message: &'a str,
+    pub(crate) name: &'a str,
+    pub(crate) file: &'a str,
+    pub(crate) line: u32,
+}
+
 /// Seconds to MCAP nanoseconds (negative and non-finite times map to 0).
 pub fn time_to_ns(t: f64) -> u64 {
     if t.is_finite() && t > 0.0 {
@@ -261,6 +272,19 @@ pub fn tick_schema(schema_name: &str) -> Option<Value> {
                 "position_error": number("Position error norm (m)"),
                 "angle_error": number("Orientation error angle (rad)"),
                 "torque_excess": number("Largest amount by which a commanded torque leaves its limit (N m)")
+            }),
+        ),
+        SCHEMA_LOG => object_schema(
+            SCHEMA_LOG,
+            "A log message",
+            json!({
+                "timestamp": time_schema(),
+                "level": {"type": "integer", "enum": [0, 1, 2, 3, 4, 5],
+                          "description": "0 unknown, 1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+                "message": {"type": "string", "description": "The event"},
+                "name": {"type": "string", "description": "What logged it"},
+                "file": {"type": "string", "description": "Source file, empty"},
+                "line": {"type": "integer", "minimum": 0, "description": "Source line, 0"}
             }),
         ),
         _ => return None,

@@ -61,6 +61,9 @@ pub const TOPIC_TCP_MEASURED: &str = "/tspvc/tcp_measured";
 pub const TOPIC_DIAGNOSTICS: &str = "/tspvc/diagnostics";
 /// Frame transforms for Foxglove's 3D panel.
 pub const TOPIC_TF: &str = "/tf";
+/// Events of a run (the load identification, a safety stop), as Foxglove log messages; only in files that
+/// have one.
+pub const TOPIC_EVENTS: &str = "/tspvc/events";
 
 /// The frame of all poses and the parent of both TCP frames.
 pub const FRAME_BASE: &str = "base";
@@ -75,3 +78,4 @@ pub const SCHEMA_EFFORT_COMMAND: &str = "tspvc.EffortCommand";
 pub const SCHEMA_POSE_IN_FRAME: &str = "foxglove.PoseInFrame";
 pub const SCHEMA_DIAGNOSTICS: &str = "tspvc.Diagnostics";
 pub const SCHEMA_FRAME_TRANSFORM: &str = "foxglove.FrameTransform";
+pub const SCHEMA_LOG: &str = "foxglove.Log";

@@ -107,6 +107,8 @@ impl TickChannels {
 pub struct TickRecorder {
     recorder: McapRecorder,
     channels: TickChannels,
+    /// `/tspvc/events`, registered with the first event.
+    events: Option<ChannelId>,
 }
 
 impl TickRecorder {
@@ -126,7 +128,46 @@ impl TickRecorder {
     /// Registers the tick channels on an existing recorder.
     pub fn from_recorder(mut recorder: McapRecorder) -> Result<Self, RecorderError> {
         let channels = TickChannels::register(&mut recorder)?;
-        Ok(TickRecorder { recorder, channels })
+        Ok(TickRecorder {
+            recorder,
+            channels,
+            events: None,
+        })
+    }
+
+    /// Writes an event of the run at `time` (s) on `/tspvc/events` as a Foxglove `Log` message (`level`: 2
+    /// info, 3 warning, 4 error) from `name`.
+    pub fn write_event(
+        &mut self,
+        time: f64,
+        level: u8,
+        name: &str,
+        message: &str,
+    ) -> Result<(), RecorderError> {
+        let ch = match self.events {
+            Some(c) => c,
+            None => {
+                let c = self.recorder.add_json_channel(TOPIC_EVENTS, SCHEMA_LOG)?;
+                self.events = Some(c);
+                c
+            }
+        };
+        let ns = time_to_ns(time);
+        let msg = LogMsg {
+            timestamp: stamp(ns),
+            level,
+            message,
+            name,
+            file: "",
+            line: 0,
+        };
+        let path = self.recorder.path().to_path_buf();
+        let buf = serde_json::to_vec(&msg).map_err(|source| RecorderError::Serialize {
+            path,
+            topic: TOPIC_EVENTS.to_owned(),
+            source,
+        })?;
+        self.recorder.write(ch, ns, ns, &buf)
     }
 
     /// Writes one tick (seven messages).

@@ -96,3 +96,33 @@ def test_plots_are_non_empty_images(study_dir: Path):
         assert p.stat().st_size > 20_000, f"{p} looks empty"
         svg = p.with_suffix(".svg").read_text()
         assert svg.startswith("<svg") or "<svg" in svg[:200]
+
+
+def test_a_run_records_its_events_the_identification_and_the_safety_stop(run_tspvc, tmp_path: Path):
+    """`tspvc run --safety-stop` without PVC: the robot's reflex stops the path (the nominal profile asks joint
+    1 for more than its velocity limit); the MCAP file carries the load identification and the stop on
+    /tspvc/events as foxglove.Log messages, and --json the stop."""
+    out = tmp_path / "run"
+    r = run_tspvc("run", "--safety-stop", "--pvc", "false", "--identify-load", "false", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "stopped: joint" in r.stdout, r.stdout
+    r2 = run_tspvc("run", "--safety-stop", "--out", str(tmp_path / "robust"))
+    assert r2.returncode == 0, r2.stderr
+    assert "load identified at rest" in r2.stdout, r2.stdout
+    for d, want in ((out, ["stopped: joint"]), (tmp_path / "robust", ["load identified at rest"])):
+        (mcap,) = list(d.glob("*.mcap"))
+        with open(mcap, "rb") as fh:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+            ch = [c for c in summary.channels.values() if c.topic == "/tspvc/events"]
+            assert len(ch) == 1, [c.topic for c in summary.channels.values()]
+            assert summary.schemas[ch[0].schema_id].name == "foxglove.Log"
+            msgs = [json.loads(m.data) for _, c, m in reader.iter_messages(topics=["/tspvc/events"])]
+        for w in want:
+            assert any(m["message"].startswith(w) for m in msgs), msgs
+        for m in msgs:
+            assert m["level"] in (2, 3, 4) and m["name"] == "tspvc run"
+    j = json.loads(run_tspvc("run", "--safety-stop", "--pvc", "false", "--no-files", "--json").stdout)
+    assert j["completed"] is False
+    st = j["stopped"]
+    assert st["kind"] == "velocity" and 0 < st["s"] < 1 and abs(st["value"]) > st["limit"], st

@@ -85,7 +85,8 @@ pub struct PlanArgs {
     /// Add the joint velocity limits to the TOPP [plan.velocity_limits].
     #[arg(long)]
     pub velocity_limits: bool,
-    /// Add joint acceleration limits (rad/s², seven numbers) to the TOPP [plan.acceleration_limits].
+    /// Add joint acceleration limits to the TOPP: seven numbers (rad/s²), or `model` for the model file's
+    /// qdd_max [plan.acceleration_limits].
     #[arg(long, allow_hyphen_values = true)]
     pub acceleration_limits: Option<String>,
     /// Path speed ṡ at s = 0 (1/s) [plan.sdot_start; default 0].
@@ -152,7 +153,9 @@ impl PlanArgs {
         if self.velocity_limits {
             o.set("plan.velocity_limits", true);
         }
-        if let Some(t) = &self.acceleration_limits {
+        if let Some(t) = self.acceleration_limits.as_deref().filter(|t| t.trim() == "model") {
+            o.set("plan.acceleration_limits", t.trim());
+        } else if let Some(t) = &self.acceleration_limits {
             let v = super::parse_joint_vector("--acceleration-limits", t)?;
             if let Some(i) = (0..NJ).find(|&i| v[i] <= 0.0) {
                 return Err(usage(format!(

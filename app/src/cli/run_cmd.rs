@@ -76,6 +76,23 @@ pub struct RunArgs {
     /// [plant.payload.inertia].
     #[arg(long, allow_hyphen_values = true, value_name = "XX,XY,XZ,YY,YZ,ZZ")]
     pub plant_payload_inertia: Option<String>,
+    /// The plant's torque-rate limiter (libfranka 0.9): the applied torque moves at most dtau_max·dt per
+    /// step [plant.torque_rate_limit].
+    #[arg(long)]
+    pub torque_rate_limit: bool,
+    /// The plant's safety stop on a joint velocity or position limit: the run ends there [plant.safety_stop].
+    #[arg(long)]
+    pub safety_stop: bool,
+    /// Gaussian noise on the measured joint velocity, standard deviation (rad/s) [plant.dq_noise_std].
+    #[arg(long, value_name = "RAD_PER_S")]
+    pub dq_noise: Option<f64>,
+    /// Seed of the velocity noise [plant.noise_seed; default 1].
+    #[arg(long)]
+    pub noise_seed: Option<u64>,
+    /// The true TCP offset along the flange z axis (m), for a tool other than the model's
+    /// [plant.tcp_offset].
+    #[arg(long, value_name = "M")]
+    pub plant_tcp_offset: Option<f64>,
     /// Add Gaz et al. joint friction to the plant [plant.friction].
     #[arg(long)]
     pub friction: bool,
@@ -140,6 +157,31 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
             "plant.length_scale",
             super::check_scale("--plant-length-scale", v)?,
         );
+    }
+    if a.torque_rate_limit {
+        o.set("plant.torque_rate_limit", true);
+    }
+    if a.safety_stop {
+        o.set("plant.safety_stop", true);
+    }
+    if let Some(v) = a.dq_noise {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(super::usage(format!(
+                "--dq-noise: must be a finite non-negative number, got {v}"
+            )));
+        }
+        o.set("plant.dq_noise_std", v);
+    }
+    if let Some(v) = a.noise_seed {
+        o.set("plant.noise_seed", v as i64);
+    }
+    if let Some(v) = a.plant_tcp_offset {
+        if !v.is_finite() {
+            return Err(super::usage(format!(
+                "--plant-tcp-offset: must be finite, got {v}"
+            )));
+        }
+        o.set("plant.tcp_offset", v);
     }
     if a.friction {
         o.set("plant.friction", true);
@@ -232,6 +274,15 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
             "velocity-limit ticks {}, position-limit ticks {}, path ticks {}, settle ticks {} ({:.1} ms wall)",
             m.velocity_limit_ticks, m.position_limit_ticks, m.ticks, m.settle_ticks, elapsed * 1e3
         );
+        if plant.torque_rate_limit {
+            println!(
+                "torque-rate limiter: clipped on {} of {} plant steps",
+                o.counters.rate_limited_steps, o.counters.steps
+            );
+        }
+        if let Some(st) = &m.stopped {
+            println!("{}", st.message);
+        }
     }
     if !a.no_files {
         std::fs::create_dir_all(&a.out)
@@ -242,7 +293,7 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
             if ctrl.pvc { "_pvc" } else { "" }
         );
         let mcap = a.out.join(format!("{stem}.mcap"));
-        write_mcap(&mcap, &o.records)?;
+        write_mcap(&mcap, &o.records, &o.events)?;
         let title = format!(
             "Controller {}{}",
             ctrl.controller.number(),

@@ -43,7 +43,15 @@ pub struct Controller {
     /// calls [`Controller::identify_load`].
     identify: bool,
     pending_identification: Option<PendingIdentification>,
+    /// The observer's estimate averaged over the settle phase (time constant
+    /// [`IDENTIFY_AVERAGING_TIME`]), what the load identification fits: the velocity noise of the single
+    /// estimate averages out.
+    settle_average: Option<Vector7>,
 }
+
+/// Time constant (s) of the settle-phase average of the observer's estimate that the load identification
+/// fits.
+pub const IDENTIFY_AVERAGING_TIME: f64 = 0.1;
 
 /// What the settle phase left for [`Controller::identify_load`].
 #[derive(Clone, Copy, Debug)]
@@ -121,6 +129,7 @@ impl Controller {
             disturbance: Vector7::zeros(),
             last_dq: None,
             pending_identification: None,
+            settle_average: None,
         })
     }
 
@@ -143,6 +152,7 @@ impl Controller {
         self.disturbance = Vector7::zeros();
         self.last_dq = None;
         self.pending_identification = None;
+        self.settle_average = None;
     }
 
     /// The settle phase ended with load identification on, and [`Controller::identify_load`] has not been
@@ -294,6 +304,12 @@ impl Controller {
                 diag,
             };
         };
+        if st.phase == Phase::Settling && self.identify {
+            let d = self.disturbance;
+            let w = dt / (IDENTIFY_AVERAGING_TIME + dt);
+            let avg = self.settle_average.get_or_insert(d);
+            *avg += (d - *avg) * w;
+        }
         diag.p_d = p_d;
         diag.position_error = dp.norm();
         diag.angle_error = angle;
@@ -431,8 +447,9 @@ impl Controller {
                     // The residual at rest is the load's weight (and the model's other errors); a settle
                     // phase that timed out while moving says nothing about it.
                     if self.identify {
+                        let avg = self.settle_average.unwrap_or(self.disturbance);
                         self.pending_identification = Some(if settled {
-                            PendingIdentification::AtRest(m.q, self.disturbance)
+                            PendingIdentification::AtRest(m.q, avg)
                         } else {
                             PendingIdentification::TimedOut
                         });

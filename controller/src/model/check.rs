@@ -105,6 +105,16 @@ pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelE
                 ));
             }
         }
+        for (name, v) in [("qdd_max", j.qdd_max), ("dtau_max", j.dtau_max)] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(err(
+                        at(name),
+                        format!("must be a finite positive number, got {v}"),
+                    ));
+                }
+            }
+        }
         if j.mass <= 0.0 {
             return Err(err(at("mass"), format!("must be positive, got {}", j.mass)));
         }

@@ -163,6 +163,12 @@ pub struct JointDescription {
     /// Lower torque limit; `-tau_max` when absent.
     #[serde(default)]
     pub tau_min: Option<f64>,
+    /// Joint acceleration limit (rad/s²), optional: a plan may take it (`acceleration_limits = "model"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qdd_max: Option<f64>,
+    /// Joint torque-rate limit (N m/s), optional: what the robot's interface enforces (the Panda: 1000).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dtau_max: Option<f64>,
     pub mass: f64,
     /// Centre of mass in the link frame.
     pub com: [f64; 3],
@@ -225,6 +231,10 @@ pub struct Limits {
     pub qd_max: Vector7,
     pub tau_min: Vector7,
     pub tau_max: Vector7,
+    /// Joint acceleration limits (rad/s²); +∞ where the model file gives none.
+    pub qdd_max: Vector7,
+    /// Joint torque-rate limits (N m/s); +∞ where the model file gives none.
+    pub dtau_max: Vector7,
 }
 
 impl Limits {
@@ -428,6 +438,8 @@ impl Model {
             qd_max: v(&|j| j.qd_max),
             tau_max: v(&|j| j.tau_max),
             tau_min: v(&|j| j.tau_min.unwrap_or(-j.tau_max)),
+            qdd_max: v(&|j| j.qdd_max.unwrap_or(f64::INFINITY)),
+            dtau_max: v(&|j| j.dtau_max.unwrap_or(f64::INFINITY)),
         };
         let ready = match &desc.ready {
             Some(r) if r.len() == NJ => Vector7::from_column_slice(r),
