@@ -43,15 +43,15 @@ pub struct Controller {
     /// calls [`Controller::identify_load`].
     identify: bool,
     pending_identification: Option<PendingIdentification>,
-    /// The observer's estimate averaged over the settle phase (time constant
-    /// [`IDENTIFY_AVERAGING_TIME`]), what the load identification fits: the velocity noise of the single
-    /// estimate averages out.
-    settle_average: Option<Vector7>,
+    /// The sum and count of the observer's estimates since the settle phase's blend ended: their mean is
+    /// what the load identification fits (the velocity noise of one estimate averages out).
+    settle_sum: Vector7,
+    settle_count: u32,
 }
 
-/// Time constant (s) of the settle-phase average of the observer's estimate that the load identification
-/// fits.
-pub const IDENTIFY_AVERAGING_TIME: f64 = 0.1;
+/// With load identification on, the settle phase holds the arm at least this long (s) after its blend, and
+/// the identification fits the mean of the observer's estimates over that hold.
+pub const IDENTIFY_HOLD_TIME: f64 = 0.1;
 
 /// What the settle phase left for [`Controller::identify_load`].
 #[derive(Clone, Copy, Debug)]
@@ -129,7 +129,8 @@ impl Controller {
             disturbance: Vector7::zeros(),
             last_dq: None,
             pending_identification: None,
-            settle_average: None,
+            settle_sum: Vector7::zeros(),
+            settle_count: 0,
         })
     }
 
@@ -152,7 +153,8 @@ impl Controller {
         self.disturbance = Vector7::zeros();
         self.last_dq = None;
         self.pending_identification = None;
-        self.settle_average = None;
+        self.settle_sum = Vector7::zeros();
+        self.settle_count = 0;
     }
 
     /// The settle phase ended with load identification on, and [`Controller::identify_load`] has not been
@@ -305,10 +307,13 @@ impl Controller {
             };
         };
         if st.phase == Phase::Settling && self.identify {
-            let d = self.disturbance;
-            let w = dt / (IDENTIFY_AVERAGING_TIME + dt);
-            let avg = self.settle_average.get_or_insert(d);
-            *avg += (d - *avg) * w;
+            if (st.ticks as f64) * dt < self.cfg.settle_ramp_time {
+                self.settle_sum = Vector7::zeros();
+                self.settle_count = 0;
+            } else {
+                self.settle_sum += self.disturbance;
+                self.settle_count = self.settle_count.saturating_add(1);
+            }
         }
         diag.p_d = p_d;
         diag.position_error = dp.norm();
@@ -442,12 +447,20 @@ impl Controller {
                     && angle < self.cfg.settle_tol_angle
                     && speed < self.cfg.settle_tol_speed;
                 let ramp_over = (next.ticks as f64) * dt >= self.cfg.settle_ramp_time;
-                if (settled && ramp_over) || (next.ticks as f64) * dt >= self.cfg.settle_max_time {
+                // The identification's hold: long enough a mean of the observer's estimates at rest.
+                let held = !self.identify || (self.settle_count as f64) * dt >= IDENTIFY_HOLD_TIME;
+                if (settled && ramp_over && held)
+                    || (next.ticks as f64) * dt >= self.cfg.settle_max_time
+                {
                     next.phase = Phase::Path;
                     // The residual at rest is the load's weight (and the model's other errors); a settle
                     // phase that timed out while moving says nothing about it.
                     if self.identify {
-                        let avg = self.settle_average.unwrap_or(self.disturbance);
+                        let avg = if self.settle_count > 0 {
+                            self.settle_sum / self.settle_count as f64
+                        } else {
+                            self.disturbance
+                        };
                         self.pending_identification = Some(if settled {
                             PendingIdentification::AtRest(m.q, avg)
                         } else {
