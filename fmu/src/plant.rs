@@ -5,6 +5,9 @@
 //! `fmi2DoStep(t, h)` applies the input `tau` (clipped at the actuator limits when `saturate_torque`) over
 //! [t, t + h] with ceil(h / `integrator_step`) RK4 steps of equal length, then publishes the state at t + h
 //! and `tau_applied`. h may vary from step to step. Outputs in Initialization Mode are those of `q0`, `dq0`.
+//! As the real robot behaves, each off by default: the torque-rate limiter (`torque_rate_limit`), the safety stop
+//! (`safety_stop`, output `stopped`, a warning from the `fmi2DoStep` that stopped), noise on `dq`
+//! (`dq_noise_std`, `noise_seed`).
 
 use crate::error::FmuError;
 use crate::load_nominal;
@@ -28,7 +31,12 @@ pub enum Key {
     PayloadInertia(usize),
     SaturateTorque,
     Friction,
+    TorqueRateLimit,
+    SafetyStop,
+    DqNoiseStd,
+    NoiseSeed,
     IntegratorStep,
+    Stopped,
     Tau(usize),
     Q(usize),
     Dq(usize),
@@ -49,6 +57,7 @@ struct Outputs {
     v_e: [f64; 3],
     w_e: [f64; 3],
     tau_applied: [f64; NJ],
+    stopped: bool,
 }
 
 impl Outputs {
@@ -63,14 +72,13 @@ impl Outputs {
             v_e: [tcp.v.x, tcp.v.y, tcp.v.z],
             w_e: [tcp.w.x, tcp.w.y, tcp.w.z],
             tau_applied: std::array::from_fn(|i| plant.tau_applied[i]),
+            stopped: plant.stopped.is_some(),
         })
     }
 }
 
 #[derive(Clone, Debug)]
 struct Sim {
-    /// The nominal model the plant perturbs (kept to rebuild the plant for another step size).
-    nominal: Model,
     plant: Plant,
     out: Outputs,
 }
@@ -88,6 +96,10 @@ pub struct PlantFmu {
     payload: Option<PayloadDescription>,
     saturate_torque: bool,
     friction: bool,
+    torque_rate_limit: bool,
+    safety_stop: bool,
+    dq_noise_std: f64,
+    noise_seed: u64,
     integrator_step: f64,
     tau: [f64; NJ],
     sim: Option<Sim>,
@@ -103,9 +115,12 @@ impl PlantFmu {
             saturate_torque: self.saturate_torque,
             friction: self.friction,
             payload: self.payload,
-            // The robot's behaviours (torque-rate limiter, safety stop, noise, true TCP) are not FMU
-            // parameters yet: off, as before.
-            ..PlantConfig::default()
+            torque_rate_limit: self.torque_rate_limit,
+            safety_stop: self.safety_stop,
+            dq_noise_std: self.dq_noise_std,
+            noise_seed: self.noise_seed,
+            // The TCP is the nominal model's (the `tcp_offset` parameter sets it there).
+            tcp_offset: None,
         }
     }
 
@@ -140,7 +155,6 @@ impl PlantFmu {
             plant.dq = Vector7::from(self.dq0);
             let out = Outputs::of(&mut plant)?;
             self.sim = Some(Sim {
-                nominal,
                 plant,
                 out,
             });
@@ -246,6 +260,36 @@ impl FmuModel for PlantFmu {
             Some(d.friction),
             "Add the Gaz et al. (2019) joint friction",
         )
+        .boolean(
+            "torque_rate_limit",
+            Key::TorqueRateLimit,
+            PARAMETER,
+            Some(d.torque_rate_limit),
+            "libfranka 0.9's rate limiter: the applied torque moves at most dtau_max*h per step from the last \
+             applied one (the model file's dtau_max)",
+        )
+        .boolean(
+            "safety_stop",
+            Key::SafetyStop,
+            PARAMETER,
+            Some(d.safety_stop),
+            "The robot's reflex: a step that ends with a joint beyond its velocity or position limit stops the \
+             arm (it freezes at rest; the output stopped turns true and the stop is logged)",
+        )
+        .real(
+            "dq_noise_std",
+            Key::DqNoiseStd,
+            PARAMETER.unit("rad/s"),
+            Some(d.dq_noise_std),
+            "Standard deviation of the Gaussian noise on the output dq; 0: none",
+        )
+        .integer(
+            "noise_seed",
+            Key::NoiseSeed,
+            PARAMETER,
+            Some(d.noise_seed as i32),
+            "Seed of the dq noise (>= 0)",
+        )
         .real(
             "integrator_step",
             Key::IntegratorStep,
@@ -309,6 +353,13 @@ impl FmuModel for PlantFmu {
             OUTPUT_DISCRETE.unit("N.m"),
             None,
             "Torque applied over the last step, after actuator saturation",
+        )
+        .boolean(
+            "stopped",
+            Key::Stopped,
+            OUTPUT_DISCRETE,
+            None,
+            "The safety stop happened (safety_stop): the arm is frozen",
         );
         t.build()
     }
@@ -324,6 +375,10 @@ impl FmuModel for PlantFmu {
             payload: None,
             saturate_torque: d.saturate_torque,
             friction: d.friction,
+            torque_rate_limit: d.torque_rate_limit,
+            safety_stop: d.safety_stop,
+            dq_noise_std: d.dq_noise_std,
+            noise_seed: d.noise_seed,
             integrator_step: d.dt,
             tau: [0.0; NJ],
             sim: None,
@@ -338,6 +393,7 @@ impl FmuModel for PlantFmu {
             MassScale => return Ok(self.mass_scale),
             LengthScale => return Ok(self.length_scale),
             IntegratorStep => return Ok(self.integrator_step),
+            DqNoiseStd => return Ok(self.dq_noise_std),
             Tau(i) => return Ok(self.tau[i]),
             TcpOffset => {
                 return match self.tcp_offset {
@@ -400,6 +456,15 @@ impl FmuModel for PlantFmu {
             LengthScale => self.length_scale = positive("length_scale")?,
             IntegratorStep => self.integrator_step = positive("integrator_step")?,
             TcpOffset => self.tcp_offset = Some(v),
+            DqNoiseStd => {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(FmuError::NotPositive {
+                        name: "dq_noise_std",
+                        got: v,
+                    });
+                }
+                self.dq_noise_std = v
+            }
             other => return Err(FmuError::read_only(other)),
         }
         self.sim = None;
@@ -410,14 +475,41 @@ impl FmuModel for PlantFmu {
         match key {
             Key::SaturateTorque => Ok(self.saturate_torque),
             Key::Friction => Ok(self.friction),
+            Key::TorqueRateLimit => Ok(self.torque_rate_limit),
+            Key::SafetyStop => Ok(self.safety_stop),
+            Key::Stopped => Ok(self.sim(_ctx)?.out.stopped),
             other => Err(FmuError::not_of_type(other, "Boolean")),
         }
+    }
+
+    fn get_integer(&mut self, key: Key, _ctx: &Ctx) -> Result<i32, FmuError> {
+        match key {
+            Key::NoiseSeed => Ok(self.noise_seed.min(i32::MAX as u64) as i32),
+            other => Err(FmuError::not_of_type(other, "Integer")),
+        }
+    }
+
+    fn set_integer(&mut self, key: Key, v: i32, _ctx: &Ctx) -> Result<(), FmuError> {
+        match key {
+            Key::NoiseSeed if v >= 0 => self.noise_seed = v as u64,
+            Key::NoiseSeed => {
+                return Err(FmuError::NotPositive {
+                    name: "noise_seed",
+                    got: v as f64,
+                })
+            }
+            other => return Err(FmuError::read_only(other)),
+        }
+        self.sim = None;
+        Ok(())
     }
 
     fn set_boolean(&mut self, key: Key, v: bool, _ctx: &Ctx) -> Result<(), FmuError> {
         match key {
             Key::SaturateTorque => self.saturate_torque = v,
             Key::Friction => self.friction = v,
+            Key::TorqueRateLimit => self.torque_rate_limit = v,
+            Key::SafetyStop => self.safety_stop = v,
             other => return Err(FmuError::read_only(other)),
         }
         self.sim = None;
@@ -437,23 +529,25 @@ impl FmuModel for PlantFmu {
 
     fn do_step(&mut self, t: f64, h: f64, _ctx: &Ctx) -> Result<StepOk, FmuError> {
         let substeps = ((h / self.integrator_step) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
-        let cfg = self.config(h, substeps);
         let tau = Vector7::from(self.tau);
         let sim = self.sim.as_mut().ok_or(FmuError::NotInitialised("plant"))?;
         let c = sim.plant.config();
         if c.dt != h || c.substeps != substeps {
-            // Another step size: the same robot and state with another integration step.
-            let old = &sim.plant;
-            let mut p = Plant::new(&sim.nominal, cfg, old.q)?;
-            p.dq = old.dq;
-            p.tau_applied = old.tau_applied;
-            p.counters = old.counters;
-            sim.plant = p;
+            // Another step size: the same robot, state, rate limiter and noise with another integration step.
+            sim.plant.set_step(h, substeps)?;
         }
+        let was_stopped = sim.plant.stopped.is_some();
         sim.plant
             .step(&tau)
             .map_err(|source| FmuError::PlantStep { t, source })?;
         sim.out = Outputs::of(&mut sim.plant)?;
+        if let (false, Some(st)) = (was_stopped, sim.plant.stopped) {
+            return Ok(StepOk::Warning(format!(
+                "t = {}: safety stop: {}; the arm is frozen",
+                t + h,
+                st.describe()
+            )));
+        }
         Ok(StepOk::Ok)
     }
 }

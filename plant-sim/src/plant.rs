@@ -218,6 +218,20 @@ impl Plant {
         &self.cfg
     }
 
+    /// Another step and RK4 sub-step count for the steps to come; the robot, its state, counters, safety stop,
+    /// rate limiter and noise stream are kept (an FMU's communication step may vary).
+    pub fn set_step(&mut self, dt: f64, substeps: usize) -> Result<(), PlantError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(PlantError::Config(format!("dt must be positive, got {dt}")));
+        }
+        if substeps == 0 {
+            return Err(PlantError::Config("substeps must be at least 1".into()));
+        }
+        self.cfg.dt = dt;
+        self.cfg.substeps = substeps;
+        Ok(())
+    }
+
     /// Puts the robot at (q, q̇) and clears time and counters.
     pub fn reset(&mut self, q: Vector7, dq: Vector7) {
         self.q = q;

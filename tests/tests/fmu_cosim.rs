@@ -9,7 +9,7 @@
 
 use std::ffi::CStr;
 use tspvc_controller::model::NJ;
-use tspvc_tests::host::{Fmu, FUNCTIONS, OK};
+use tspvc_tests::host::{Fmu, FUNCTIONS, OK, WARNING};
 use tspvc_tests::paths::{fmu, CONTROLLER, PLANT};
 use tspvc_tests::reference::*;
 
@@ -384,4 +384,65 @@ fn pvc_mode_and_observer_gain_report_their_values_and_refuse_bad_ones() {
     assert_ne!(c.set("pvc_mode", "fast"), OK);
     let e = c.last_error().unwrap_or_default();
     assert!(e.contains("pvc_mode") && e.contains("\"fast\""), "{e}");
+}
+
+/// The plant FMU as the real robot behaves: the torque-rate limiter moves `tau_applied` 1 N m per 1 ms step
+/// from the holding torque (also across a change of the step size), and the safety stop freezes the arm
+/// with a warning from the `fmi2DoStep` that stopped and `stopped` = true.
+#[test]
+fn the_plant_fmu_limits_the_torque_rate_and_stops_on_a_velocity_limit() {
+    let pf = load(PLANT);
+    let q0 = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785];
+    let p = pf.instantiate("p", false);
+    assert_eq!(p.setup(0.0, None), OK);
+    assert_eq!(p.set_real(&pf.vrs("q0", NJ), &q0), OK);
+    assert_eq!(p.set("torque_rate_limit", "true"), OK);
+    assert_eq!(p.set("safety_stop", "true"), OK);
+    assert_eq!(p.set("noise_seed", "5"), OK);
+    assert_eq!(p.enter_init(), OK);
+    assert_eq!(p.exit_init(), OK, "{:?}", p.last_error());
+    assert!(!p.boolean("stopped"));
+    let g = {
+        let m = tspvc_controller::model::Model::panda();
+        tspvc_controller::model::gravity(
+            &m,
+            &mut tspvc_controller::model::Data::new(),
+            &tspvc_controller::model::Vector7::from(q0),
+        )
+    };
+    let tv = pf.vrs("tau", NJ);
+    let mut tau: [f64; NJ] = std::array::from_fn(|i| g[i]);
+    tau[0] += 87.0 - g[0];
+    assert_eq!(p.set_real(&tv, &tau), OK);
+    let mut t = 0.0;
+    for k in 1..=5 {
+        assert_eq!(p.do_step(t, 1e-3), OK);
+        t += 1e-3;
+        let ta = p.reals("tau_applied", NJ);
+        assert!((ta[0] - (g[0] + k as f64)).abs() < 1e-9, "step {k}: {}", ta[0]);
+    }
+    // A 2 ms step: 2 N m more, the limiter's state kept.
+    assert_eq!(p.do_step(t, 2e-3), OK);
+    t += 2e-3;
+    assert!((p.reals("tau_applied", NJ)[0] - (g[0] + 7.0)).abs() < 1e-9);
+    // Joint 1 accelerates until it passes 2.175 rad/s: the safety stop.
+    let mut warned = false;
+    for _ in 0..5000 {
+        let s = p.do_step(t, 1e-3);
+        t += 1e-3;
+        if s == WARNING {
+            warned = true;
+            break;
+        }
+        assert_eq!(s, OK);
+    }
+    assert!(warned && p.boolean("stopped"), "no safety stop by t = {t}");
+    let q = p.reals("q", NJ);
+    assert_eq!(p.do_step(t, 1e-3), OK);
+    assert_eq!(p.reals("q", NJ), q);
+    assert!(p.reals("dq", NJ).iter().all(|v| *v == 0.0));
+    // A negative seed is refused with a status, not a panic.
+    let p2 = pf.instantiate("p2", false);
+    assert_eq!(p2.setup(0.0, None), OK);
+    assert_ne!(p2.set("noise_seed", "-1"), OK);
 }
