@@ -111,7 +111,10 @@ fn the_ticks_of_both_nodes_do_not_allocate() {
     assert!(finished, "the path ended within {ticks} ticks");
     // The paper's plan on the 1.05 length model against the nominal plant: the fit runs once.
     assert_eq!(identified.len(), 1, "{identified:?}");
-    assert!(identified[0].starts_with("load identified at rest"), "{identified:?}");
+    assert!(
+        identified[0].starts_with("load identified at rest"),
+        "{identified:?}"
+    );
     assert_eq!(inputs.c.malformed, 0);
     assert_eq!(core.c.commands, ticks);
     let (metrics, _, _) = path.finish();

@@ -7,10 +7,12 @@
 //! - column 0, per joint i with axis z_i through o_i: z_i · ((p_f − o_i) × (−g)) (the mass at the flange);
 //! - columns 1–3: R_fᵀ ((−g) × z_i) (the first moment m c, flange axes).
 //!
-//! So A θ = −d̂: seven equations in four unknowns at one pose. The first moment along the world vertical
-//! moves no gravity torque, so that direction is not observable from a pose at rest; a ridge prior closes
-//! it: the centre of mass on the flange's z axis, where a tool mounted on the flange usually has it
-//! (penalty weights [`RIDGE_XY`], [`RIDGE_Z`] of the regressor's scale on m c_x, m c_y and m c_z). Where the
+//! A fifth column, the links' own gravity torque ĝ_links(q), takes a common error κ of the link masses
+//! (link-mass scale 1 + κ). So [A ĝ_links] (θ, κ) = −d̂: seven equations in five unknowns at one pose. The
+//! first moment along the world vertical moves no gravity torque, so that direction is not observable from
+//! a pose at rest; a ridge prior closes it: the centre of mass on the flange's z axis, where a tool mounted on
+//! the flange usually has it (penalty weights [`RIDGE_XY`], [`RIDGE_Z`] of the load columns' scale on m c_x,
+//! m c_y and m c_z; [`RIDGE_Z`] of ‖ĝ_links‖² on κ). Where the
 //! flange axis is not vertical (the paper's circle holds it at 45°) this recovers a load on the axis
 //! exactly; elsewhere the prior decides what the pose cannot.
 //!
@@ -18,8 +20,8 @@
 //! and the fit returns the load that explains the residual best, in the model's terms (an *effective*
 //! load). `docs/controller.md`, "Load identification", shows what that is worth on the sweep.
 
-use crate::model::{forward_kinematics, Data, Model, PayloadDescription, Vector7, NJ};
 use crate::model::gravity;
+use crate::model::{forward_kinematics, Data, Model, PayloadDescription, Vector7, NJ};
 use nalgebra::{Matrix5, SMatrix, Vector3, Vector4, Vector5};
 
 /// Ridge weight on the first moment across the flange axis (m c_x, m c_y), relative to the regressor's scale.
@@ -55,22 +57,20 @@ pub const SIGNIFICANT_MASS: f64 = 0.05;
 pub const SIGNIFICANT_MOMENT: f64 = 0.005;
 pub const SIGNIFICANT_SCALE: f64 = 0.02;
 
-impl LoadFit {
-    /// The fitted change is worth a replanning: |Δm| ≥ [`SIGNIFICANT_MASS`] kg, |Δ(m c)| ≥
-    /// [`SIGNIFICANT_MOMENT`] kg m or |κ − 1| ≥ [`SIGNIFICANT_SCALE`] for the link-mass scale κ.
-    pub fn significant(&self) -> bool {
-        self.delta_mass.abs() >= SIGNIFICANT_MASS
-            || Vector3::from(self.delta_moment).norm() >= SIGNIFICANT_MOMENT
-            || (self.link_mass_scale - 1.0).abs() >= SIGNIFICANT_SCALE
-    }
-}
-
 /// The largest distance (m) of a fitted centre of mass from the flange that is taken as a load.
 pub const MAX_LOAD_DISTANCE: f64 = 0.5;
 /// The range of a fitted link-mass scale that is taken as one.
 pub const LINK_MASS_SCALE_RANGE: (f64, f64) = (0.5, 2.0);
 
 impl LoadFit {
+    /// The fitted change is worth a replanning: |Δm| ≥ [`SIGNIFICANT_MASS`] kg, |Δ(m c)| ≥
+    /// [`SIGNIFICANT_MOMENT`] kg m or |κ| ≥ [`SIGNIFICANT_SCALE`] for the link-mass scale 1 + κ.
+    pub fn significant(&self) -> bool {
+        self.delta_mass.abs() >= SIGNIFICANT_MASS
+            || Vector3::from(self.delta_moment).norm() >= SIGNIFICANT_MOMENT
+            || (self.link_mass_scale - 1.0).abs() >= SIGNIFICANT_SCALE
+    }
+
     /// Why the fit is not taken as a model of the arm: a centre of mass farther than [`MAX_LOAD_DISTANCE`]
     /// from the flange, or a link-mass scale outside [`LINK_MASS_SCALE_RANGE`] (the residual has another
     /// cause: a contact, a wrong model file).
@@ -120,6 +120,9 @@ pub fn fit_load_at_rest(model: &Model, q: &Vector7, residual: &Vector7) -> Optio
     }
     let mut data = Data::new();
     let a4 = load_regressor(model, &mut data, q);
+    // The flange axis within 10° of the vertical: the load's distance along it moves no gravity torque.
+    let z_f: Vector3<f64> = data.flange.r.column(2).into();
+    let axis_vertical = z_f.dot(&model.gravity.normalize()).abs() > 10f64.to_radians().cos();
     // Column 4: the links' own gravity torque, for a common error κ of the link masses.
     let links = model.with_payload(None).ok()?;
     let g_links = gravity(&links, &mut data, q);
@@ -152,7 +155,11 @@ pub fn fit_load_at_rest(model: &Model, q: &Vector7, residual: &Vector7) -> Optio
         }
         let rest = residual + a4 * Vector4::new(theta[0], theta[1], theta[2], theta[3]);
         let gg = g_links.norm_squared();
-        theta[4] = if gg > 0.0 { -g_links.dot(&rest) / gg } else { 0.0 };
+        theta[4] = if gg > 0.0 {
+            -g_links.dot(&rest) / gg
+        } else {
+            0.0
+        };
     }
     let after = (a * theta + residual).norm();
     let mass = own.mass + theta[0];
@@ -165,9 +172,6 @@ pub fn fit_load_at_rest(model: &Model, q: &Vector7, residual: &Vector7) -> Optio
             inertia: own.inertia,
         }
     });
-    // The flange axis within 10° of the vertical: the load's distance along it moves no gravity torque.
-    let z_f: Vector3<f64> = data_flange_axis(model, q);
-    let down = model.gravity.normalize();
     Some(LoadFit {
         payload,
         delta_mass: theta[0],
@@ -175,15 +179,8 @@ pub fn fit_load_at_rest(model: &Model, q: &Vector7, residual: &Vector7) -> Optio
         link_mass_scale: 1.0 + theta[4],
         residual_before: residual.norm(),
         residual_after: after,
-        axis_vertical: z_f.dot(&down).abs() > (10f64).to_radians().cos(),
+        axis_vertical,
     })
-}
-
-/// The flange's z axis in the base frame at q.
-fn data_flange_axis(model: &Model, q: &Vector7) -> Vector3<f64> {
-    let mut data = Data::new();
-    forward_kinematics(model, &mut data, q);
-    data.flange.r.column(2).into()
 }
 
 #[cfg(test)]
@@ -266,7 +263,11 @@ mod tests {
         let residual = gravity(&model, &mut d, &q) - gravity(&truth, &mut d, &q);
         let fit = fit_load_at_rest(&model, &q, &residual).unwrap();
         let p = fit.payload.unwrap();
-        assert!((fit.link_mass_scale - 1.2).abs() < 1e-3, "{}", fit.link_mass_scale);
+        assert!(
+            (fit.link_mass_scale - 1.2).abs() < 1e-3,
+            "{}",
+            fit.link_mass_scale
+        );
         assert!((p.mass - 1.0).abs() < 1e-2, "{}", p.mass);
         assert!((p.com[2] - 0.1).abs() < 1e-2, "{:?}", p.com);
         assert!(fit.significant());
@@ -281,7 +282,11 @@ mod tests {
         assert!(fit.payload.is_none() && fit.delta_mass.abs() < 1e-12);
         let mut d = Data::new();
         let lighter = panda()
-            .with_payload(Some(PayloadDescription::NONE.with_parts(Some(2.0), None, None)))
+            .with_payload(Some(PayloadDescription::NONE.with_parts(
+                Some(2.0),
+                None,
+                None,
+            )))
             .unwrap();
         // The model carries 2 kg the arm does not.
         let residual = gravity(&lighter, &mut d, &q) - gravity(&model, &mut d, &q);
@@ -289,7 +294,11 @@ mod tests {
         assert!(fit.payload.is_none(), "{:?}", fit.payload);
         assert!((fit.delta_mass + 2.0).abs() < 1e-12);
         // Refitted without a load: the links' scale is theirs, and the residual is explained.
-        assert!((fit.link_mass_scale - 1.0).abs() < 1e-6, "{}", fit.link_mass_scale);
+        assert!(
+            (fit.link_mass_scale - 1.0).abs() < 1e-6,
+            "{}",
+            fit.link_mass_scale
+        );
         assert!(fit.residual_after < 1e-6 * fit.residual_before);
         // The ready pose holds the flange axis vertical.
         assert!(fit.axis_vertical);
@@ -298,12 +307,19 @@ mod tests {
         let residual = gravity(&model, &mut d, &q) - gravity(&light, &mut d, &q);
         let fit = fit_load_at_rest(&model, &q, &residual).unwrap();
         assert!(fit.payload.is_none(), "{:?}", fit.payload);
-        assert!((fit.link_mass_scale - 0.7).abs() < 1e-6, "{}", fit.link_mass_scale);
+        assert!(
+            (fit.link_mass_scale - 0.7).abs() < 1e-6,
+            "{}",
+            fit.link_mass_scale
+        );
         assert!(fit.implausible().is_none());
         // A residual four times the arm's own weight is no load.
         let residual = gravity(&model, &mut d, &q) * 4.0;
         let fit = fit_load_at_rest(&model, &q, &residual).unwrap();
-        assert!(fit.implausible().unwrap().contains("link-mass scale"), "{fit:?}");
+        assert!(
+            fit.implausible().unwrap().contains("link-mass scale"),
+            "{fit:?}"
+        );
         let mut bad = Vector7::zeros();
         bad[3] = f64::NAN;
         assert!(fit_load_at_rest(&model, &q, &bad).is_none());

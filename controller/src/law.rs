@@ -3,7 +3,7 @@
 //! by `tspvc-fmi-host`, for example). The bridge's controller node, its start-up and metrics are written once
 //! against this trait.
 
-use crate::controller::{Command, Controller, Measurement, Phase};
+use crate::controller::{Command, Controller, LoadIdentification, Measurement, Phase};
 
 /// Why a law could not compute a tick (an FMU that failed, with its reason); the caller stops commanding.
 pub type LawError = Box<dyn std::error::Error + Send + Sync>;
@@ -46,9 +46,7 @@ impl ControlLaw for Controller {
         Ok(match self.identify_load() {
             Ok(id) => id.map(|id| id.describe()),
             // The controller keeps the plan it has: report, do not stop.
-            Err(e) => Some(format!(
-                "load identification: the replanning failed ({e}); the plan is kept"
-            )),
+            Err(e) => Some(LoadIdentification::failed(&e)),
         })
     }
 }

@@ -228,11 +228,18 @@ fn acceleration_and_torque_rate_limits_in_the_model_file() {
     assert!(m.limits.dtau_max.iter().all(|&v| v == 1000.0));
     let mut d = m.description.clone();
     d.joint[3].qdd_max = Some(-1.0);
-    let e = Model::from_description(d, "arm.toml").unwrap_err().to_string();
-    assert!(e.contains("joint 4") && e.contains("qdd_max") && e.contains("arm.toml"), "{e}");
+    let e = Model::from_description(d, "arm.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("joint 4") && e.contains("qdd_max") && e.contains("arm.toml"),
+        "{e}"
+    );
     let mut d = m.description.clone();
     d.joint[5].dtau_max = Some(f64::NAN);
-    let e = Model::from_description(d, "arm.toml").unwrap_err().to_string();
+    let e = Model::from_description(d, "arm.toml")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("joint 6") && e.contains("dtau_max"), "{e}");
     // Absent: +inf, and a plan that asks for the model's limits says which joint lacks one.
     let mut d = m.description.clone();
@@ -260,7 +267,11 @@ fn acceleration_and_torque_rate_limits_in_the_model_file() {
     assert_eq!(a.t_nom(), b.t_nom());
     // The paper's experiment: T_nom ≈ 2.126 s (Table III's T/(1 + ΔP)) on the exact model with the velocity
     // and acceleration limits.
-    assert!((a.t_nom() / 2.126 - 1.0).abs() < 0.03, "T_nom {}", a.t_nom());
+    assert!(
+        (a.t_nom() / 2.126 - 1.0).abs() < 0.03,
+        "T_nom {}",
+        a.t_nom()
+    );
     // The TOML spelling.
     let cfg: PlanConfig = toml::from_str("acceleration_limits = \"model\"").unwrap();
     assert_eq!(

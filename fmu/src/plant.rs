@@ -154,10 +154,7 @@ impl PlantFmu {
             let mut plant = Plant::new(&nominal, cfg, Vector7::from(self.q0))?;
             plant.dq = Vector7::from(self.dq0);
             let out = Outputs::of(&mut plant)?;
-            self.sim = Some(Sim {
-                plant,
-                out,
-            });
+            self.sim = Some(Sim { plant, out });
         }
         self.sim.as_mut().ok_or(FmuError::NotInitialised("plant"))
     }

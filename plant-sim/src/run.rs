@@ -172,25 +172,17 @@ pub fn run(
         }
         if controller.identification_pending() {
             let id = controller.identify_load();
-            events.push(match &id {
-                Ok(Some(id)) => RunEvent {
+            let line = match &id {
+                Ok(id) => id.as_ref().map(|id| (2, id.describe())),
+                Err(e) => Some((3, LoadIdentification::failed(e))),
+            };
+            if let Some((level, message)) = line {
+                events.push(RunEvent {
                     time: plant.t,
-                    level: 2,
-                    message: id.describe(),
-                },
-                Ok(None) => RunEvent {
-                    time: plant.t,
-                    level: 2,
-                    message: "load identification: nothing pending".into(),
-                },
-                Err(e) => RunEvent {
-                    time: plant.t,
-                    level: 3,
-                    message: format!(
-                        "load identification: the replanning failed ({e}); the plan is kept"
-                    ),
-                },
-            });
+                    level,
+                    message,
+                });
+            }
             identification = id.map_err(|e| e.to_string()).transpose();
         }
         let tcp = m

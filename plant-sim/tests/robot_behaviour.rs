@@ -78,7 +78,9 @@ fn the_safety_stop_ends_the_run_where_a_joint_passes_its_velocity_limit() {
     assert_eq!(st.stop.limit, nominal.limits.qd_max[j]);
     assert!(st.s > 0.0 && st.s < 1.0, "{st:?}");
     assert!(
-        st.message.starts_with(&format!("stopped: joint {} velocity", j + 1)) && st.message.contains("s = "),
+        st.message
+            .starts_with(&format!("stopped: joint {} velocity", j + 1))
+            && st.message.contains("s = "),
         "{}",
         st.message
     );

@@ -217,7 +217,10 @@ fn the_load_identification_replans_on_an_unmodelled_1_kg_load() {
     let p = fit.payload.unwrap();
     // The exact model and nominal masses: the fit finds the load itself, on the flange axis.
     assert!((p.mass - 1.0).abs() < 0.02, "{id:?}");
-    assert!((p.com[2] - 0.1).abs() < 0.005 && p.com[0].abs() < 1e-3, "{id:?}");
+    assert!(
+        (p.com[2] - 0.1).abs() < 0.005 && p.com[0].abs() < 1e-3,
+        "{id:?}"
+    );
     assert!((fit.link_mass_scale - 1.0).abs() < 0.02, "{id:?}");
     assert!(!fit.axis_vertical);
     assert!(id.t_nom_after > id.t_nom_before, "{id:?}");
@@ -238,7 +241,14 @@ fn the_load_identification_survives_velocity_noise() {
         noise_seed: 3,
         ..PlantConfig::default()
     };
-    let o = go(&study_plan(), Nullspace::JointPath, PvcMode::Robust, 12.0, &plant, false);
+    let o = go(
+        &study_plan(),
+        Nullspace::JointPath,
+        PvcMode::Robust,
+        12.0,
+        &plant,
+        false,
+    );
     let id = o.identification.clone().unwrap().unwrap();
     let p = id.fit.unwrap().payload.unwrap();
     assert!(id.replanned && (p.mass - 1.0).abs() < 0.1, "{id:?}");

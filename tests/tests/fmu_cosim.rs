@@ -334,12 +334,15 @@ fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], payload: (f64, [
 #[test]
 fn tau_stays_inside_the_limits_against_an_unmodelled_load_and_the_payload_parameters_model_it() {
     let one_kg = (1.0, [0.0, 0.0, 0.1]);
-    let unmodelled =
-        saturated_ticks_against_a_loaded_plant(&[("identify_load", "false")], one_kg);
+    let unmodelled = saturated_ticks_against_a_loaded_plant(&[("identify_load", "false")], one_kg);
     let identified = saturated_ticks_against_a_loaded_plant(&[], one_kg);
     let paper = saturated_ticks_against_a_loaded_plant(&[("pvc_mode", "paper")], one_kg);
     let modelled = saturated_ticks_against_a_loaded_plant(
-        &[("payload_mass", "1.0"), ("payload_com[3]", "0.1"), ("identify_load", "false")],
+        &[
+            ("payload_mass", "1.0"),
+            ("payload_com[3]", "0.1"),
+            ("identify_load", "false"),
+        ],
         one_kg,
     );
     println!(
@@ -419,7 +422,11 @@ fn the_plant_fmu_limits_the_torque_rate_and_stops_on_a_velocity_limit() {
         assert_eq!(p.do_step(t, 1e-3), OK);
         t += 1e-3;
         let ta = p.reals("tau_applied", NJ);
-        assert!((ta[0] - (g[0] + k as f64)).abs() < 1e-9, "step {k}: {}", ta[0]);
+        assert!(
+            (ta[0] - (g[0] + k as f64)).abs() < 1e-9,
+            "step {k}: {}",
+            ta[0]
+        );
     }
     // A 2 ms step: 2 N m more, the limiter's state kept.
     assert_eq!(p.do_step(t, 2e-3), OK);

@@ -153,7 +153,11 @@ impl PlanArgs {
         if self.velocity_limits {
             o.set("plan.velocity_limits", true);
         }
-        if let Some(t) = self.acceleration_limits.as_deref().filter(|t| t.trim() == "model") {
+        if let Some(t) = self
+            .acceleration_limits
+            .as_deref()
+            .filter(|t| t.trim() == "model")
+        {
             o.set("plan.acceleration_limits", t.trim());
         } else if let Some(t) = &self.acceleration_limits {
             let v = super::parse_joint_vector("--acceleration-limits", t)?;

@@ -9,6 +9,7 @@ use clap::Args;
 use std::path::PathBuf;
 use std::sync::Arc;
 use tspvc_controller::config::{InfeasiblePolicy, PvcMode};
+use tspvc_controller::controller::LoadIdentification;
 use tspvc_controller::model::PayloadDescription;
 use tspvc_controller::setup::Setup;
 use tspvc_plant_sim::plant::PlantConfig;
@@ -227,9 +228,7 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
     let m = &o.metrics;
     let identified = match &o.identification {
         Some(Ok(id)) => Some(id.describe()),
-        Some(Err(e)) => Some(format!(
-            "load identification: the replanning failed ({e}); the plan was kept"
-        )),
+        Some(Err(e)) => Some(LoadIdentification::failed(e)),
         None => None,
     };
     if a.json {

@@ -77,6 +77,11 @@ pub struct LoadIdentification {
 }
 
 impl LoadIdentification {
+    /// The log line of an identification whose replanning failed with `error` (the controller keeps its plan).
+    pub fn failed(error: &dyn std::fmt::Display) -> String {
+        format!("load identification: the replanning failed ({error}); the plan is kept")
+    }
+
     /// One line for a log: what was found, and whether the plan changed.
     pub fn describe(&self) -> String {
         let what = match (&self.kept_because, self.replanned) {
@@ -185,8 +190,9 @@ impl Controller {
             t_nom_after: t_nom_before,
         };
         let PendingIdentification::AtRest(q, residual) = pending else {
-            out.kept_because =
-                Some("the settle phase timed out before the arm was at rest, nothing to fit".into());
+            out.kept_because = Some(
+                "the settle phase timed out before the arm was at rest, nothing to fit".into(),
+            );
             return Ok(Some(out));
         };
         let Some(fit) = fit_load_at_rest(&self.plan.model, &q, &residual) else {

@@ -11,7 +11,8 @@ use nalgebra::Vector3;
 use std::sync::Arc;
 use std::time::Instant;
 use tspvc_controller::controller::{
-    Command, Controller, Diagnostics, Measurement, Phase, StepStatus, TcpMeasurement,
+    Command, Controller, Diagnostics, LoadIdentification, Measurement, Phase, StepStatus,
+    TcpMeasurement,
 };
 use tspvc_controller::geometry;
 use tspvc_controller::model::{Model, Vector7, NJ};
@@ -148,9 +149,7 @@ impl Run {
                     if log.enabled(Category::Warning) {
                         log.log(
                             Category::Warning,
-                            &format!(
-                                "t = {t}: load identification: the replanning failed ({e}); the plan is kept"
-                            ),
+                            &format!("t = {t}: {}", LoadIdentification::failed(&e)),
                         );
                     }
                 }
