@@ -106,6 +106,7 @@ fn records() -> Vec<TickRecord> {
                     } else {
                         f64::INFINITY
                     },
+                    rate_clipped: false,
                 },
             },
             p_e: Vector3::zeros(),

@@ -19,6 +19,7 @@ fn mid_path(
     controller: Nullspace,
     lookahead_ticks: Option<usize>,
     mode: PvcMode,
+    robot_limits: bool,
     truth: &Model,
 ) -> (Controller, Measurement) {
     let d = ControllerConfig::default();
@@ -26,6 +27,8 @@ fn mid_path(
         controller,
         lookahead_ticks: lookahead_ticks.unwrap_or(d.lookahead_ticks),
         pvc_mode: mode,
+        torque_rate_bounds: robot_limits,
+        velocity_bounds: robot_limits,
         ..d
     };
     let mut c = Controller::new(plan.clone(), cfg).unwrap();
@@ -57,17 +60,36 @@ fn bench(cr: &mut Criterion) {
     let mut g = cr.benchmark_group("tick");
     g.warm_up_time(std::time::Duration::from_millis(500))
         .measurement_time(std::time::Duration::from_secs(2));
-    // The default (robust PVC with the observer, look-ahead 8), C3 with the paper's law, and C3 without the
-    // look-ahead.
+    // The default (robust PVC with the observer, look-ahead 8), C3 with the paper's law, C3 without the
+    // look-ahead, and C3 with the robot's limits (torque-rate and velocity bounds, docs/controller.md).
     let robust = PvcMode::Robust;
-    for (name, c, la, mode) in [
-        ("c1_pvc", Nullspace::Equilibrium, None, robust),
-        ("c2_pvc", Nullspace::Damping, None, robust),
-        ("c3_pvc", Nullspace::JointPath, None, robust),
-        ("c3_paper_pvc", Nullspace::JointPath, None, PvcMode::Paper),
-        ("c3_pvc_no_lookahead", Nullspace::JointPath, Some(0), robust),
+    for (name, c, la, mode, limits) in [
+        ("c1_pvc", Nullspace::Equilibrium, None, robust, false),
+        ("c2_pvc", Nullspace::Damping, None, robust, false),
+        ("c3_pvc", Nullspace::JointPath, None, robust, false),
+        (
+            "c3_paper_pvc",
+            Nullspace::JointPath,
+            None,
+            PvcMode::Paper,
+            false,
+        ),
+        (
+            "c3_pvc_no_lookahead",
+            Nullspace::JointPath,
+            Some(0),
+            robust,
+            false,
+        ),
+        (
+            "c3_pvc_robot_limits",
+            Nullspace::JointPath,
+            None,
+            robust,
+            true,
+        ),
     ] {
-        let (ctrl, m) = mid_path(&plan, c, la, mode, &truth);
+        let (ctrl, m) = mid_path(&plan, c, la, mode, limits, &truth);
         g.bench_function(name, |b| {
             b.iter_batched_ref(
                 || ctrl.clone(),
@@ -78,7 +100,7 @@ fn bench(cr: &mut Criterion) {
     }
     // The model terms of the tick alone (FK, Jacobian, J̇q̇, CRBA, n), as Pinocchio's "tick_terms" minus the
     // factorisations.
-    let (_, m) = mid_path(&plan, Nullspace::JointPath, None, robust, &truth);
+    let (_, m) = mid_path(&plan, Nullspace::JointPath, None, robust, false, &truth);
     let mut d = Data::new();
     g.bench_function("model_terms", |b| {
         b.iter(|| {

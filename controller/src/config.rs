@@ -211,6 +211,22 @@ pub struct ControllerConfig {
     /// and s̈ capped so that the next state stays in the predicted controllable set ([`crate::lookahead`]).
     /// 0: the paper's PVC, bounds of the current tick only.
     pub lookahead_ticks: usize,
+    /// PVC with the robot's torque-rate limit (ours, docs/controller.md "The robot's limits"): s̈ is kept where
+    /// every joint torque stays within `dtau_max`·Δt of the last commanded one (the model file's `dtau_max`),
+    /// and the output is clipped to that band. Needs `dtau_max` for every joint.
+    pub torque_rate_bounds: bool,
+    /// PVC with the joint velocity limits (ours): s̈ is kept where the joint velocity predicted after the
+    /// tick through the controller's model stays inside (1 − `velocity_margin`)·q̇_max, and the look-ahead's
+    /// controllable set takes the same limit as a bound on ṡ² along the path, so the path speed is braked in
+    /// time. Needs finite `qd_max`.
+    pub velocity_bounds: bool,
+    /// The fraction of each joint's velocity limit kept free by `velocity_bounds` (for the measurement
+    /// noise and the model's error).
+    pub velocity_margin: f64,
+    /// Cut-off (Hz) of a first-order low-pass filter on the measured joint velocity before the tick uses it
+    /// (0: off, the default). A noisy q̇ reaches the torque through the damping terms and, amplified, the
+    /// disturbance observer; under the torque-rate bounds that noise would eat the rate band.
+    pub velocity_filter_hz: f64,
 }
 
 impl Default for ControllerConfig {
@@ -247,6 +263,10 @@ impl Default for ControllerConfig {
             feedforward: Feedforward::Secant,
             singular_damping: 0.0,
             lookahead_ticks: 8,
+            torque_rate_bounds: false,
+            velocity_bounds: false,
+            velocity_margin: 0.03,
+            velocity_filter_hz: 0.0,
         }
     }
 }
@@ -276,6 +296,37 @@ impl ControllerConfig {
                 (true, PvcMode::Robust) => DEFAULT_OBSERVER_GAIN,
                 _ => 0.0,
             })
+    }
+    /// The robot's limits of PVC, torque rate or joint velocity, are on.
+    pub fn robot_limit_bounds(&self) -> bool {
+        self.torque_rate_bounds || self.velocity_bounds
+    }
+    /// Checks that `model` gives what the robot-limit bounds in force need: `dtau_max` (torque rate) and a
+    /// finite `qd_max` (velocity) for every joint.
+    pub fn check_model(&self, limits: &crate::model::Limits) -> Result<(), ConfigError> {
+        for i in 0..crate::model::NJ {
+            let d = limits.dtau_max[i];
+            if self.torque_rate_bounds && !(d.is_finite() && d > 0.0) {
+                return Err(ConfigError {
+                    field: "torque_rate_bounds".into(),
+                    message: format!(
+                        "the model gives no torque-rate limit for joint {} (dtau_max = {d}); add dtau_max to its [limits]",
+                        i + 1
+                    ),
+                });
+            }
+            let v = limits.qd_max[i];
+            if self.velocity_bounds && !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError {
+                    field: "velocity_bounds".into(),
+                    message: format!(
+                        "the model gives no finite velocity limit for joint {} (qd_max = {v})",
+                        i + 1
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
     /// Load identification in force: the set value, else on whenever the observer is.
     pub fn identify_load(&self) -> bool {
@@ -324,6 +375,7 @@ impl ControllerConfig {
             ("creep_speed", Some(self.creep_speed)),
             ("singular_damping", Some(self.singular_damping)),
             ("bound_skip_ratio", Some(self.bound_skip_ratio)),
+            ("velocity_filter_hz", Some(self.velocity_filter_hz)),
         ];
         for (name, v) in nonneg {
             if let Some(v) = v {
@@ -360,6 +412,12 @@ impl ControllerConfig {
             return Err(err(
                 "end_speed_fraction",
                 format!("must be in [0, 1], got {}", self.end_speed_fraction),
+            ));
+        }
+        if !(self.velocity_margin.is_finite() && (0.0..0.5).contains(&self.velocity_margin)) {
+            return Err(err(
+                "velocity_margin",
+                format!("must be in [0, 0.5), got {}", self.velocity_margin),
             ));
         }
         if self.lookahead_ticks > MAX_LOOKAHEAD_TICKS {

@@ -32,6 +32,8 @@ pub struct TorqueTable {
     pub grid: Vec<f64>,
     /// `[a_1..a_7, b_1..b_7, c_1..c_7]` per grid point.
     pub coeffs: Vec<[f64; 3 * NJ]>,
+    /// The joint path's q'(s) per grid point, for the velocity rows (empty: none).
+    pub dq: Vec<[f64; NJ]>,
 }
 
 impl TorqueTable {
@@ -54,6 +56,7 @@ impl TorqueTable {
         Some(TorqueTable {
             grid: p.grid.clone(),
             coeffs,
+            dq: Vec::new(),
         })
     }
 
@@ -112,6 +115,17 @@ pub struct LookaheadInput<'a> {
     pub skip_ratio: f64,
     /// Number of ticks H looked ahead.
     pub horizon: usize,
+    /// The joint velocity limits, when the controllable set is to respect them (`velocity_bounds`).
+    pub velocity: Option<VelocityLimit<'a>>,
+}
+
+/// The velocity rows of the look-ahead: |q'(s_k) ṡ + δ| ≤ q̇_max at every point, with δ = q̇ − q'(s)ṡ the
+/// discrepancy measured now (held constant, as the torque map's), a bound x ≤ ((q̇_max − |δ|)/|q'(s_k)|)².
+pub struct VelocityLimit<'a> {
+    /// The measured joint velocity.
+    pub dq: &'a [f64; NJ],
+    /// The limits in force (the margin already taken off).
+    pub dq_max: &'a [f64; NJ],
 }
 
 /// A row `α u + β x ≤ h` of a predicted stage.
@@ -214,7 +228,19 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
         d2[used] = b2 - (here[NJ + k] * x0 + here[2 * NJ + k]);
         used += 1;
     }
-    if used == 0 {
+    // The velocity rows: the measured discrepancy of each joint's velocity from the joint path's.
+    let vel = inp.velocity.as_ref().filter(|_| t.dq.len() == t.grid.len());
+    let mut slack = [f64::INFINITY; NJ];
+    if let Some(v) = vel {
+        let (i, w) = t.locate(s);
+        let (d0, d1) = (&t.dq[i], &t.dq[(i + 1).min(t.dq.len() - 1)]);
+        for k in 0..NJ {
+            let delta = v.dq[k] - (d0[k] + w * (d1[k] - d0[k])) * sd;
+            let room = v.dq_max[k] - delta.abs();
+            slack[k] = if room.is_nan() { 0.0 } else { room.max(0.0) };
+        }
+    }
+    if used == 0 && vel.is_none() {
         return None;
     }
 
@@ -271,6 +297,21 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
             }
             None => f64::INFINITY,
         };
+        if vel.is_some() {
+            // x ≤ (slack / |q'(s_k)|)² per joint (TOPP-RA's x bounds).
+            let (d0, d1) = (&t.dq[i], &t.dq[(i + 1).min(t.dq.len() - 1)]);
+            for k in 0..NJ {
+                let a = (d0[k] + w * (d1[k] - d0[k])).abs();
+                if a * f64::MAX.sqrt() > slack[k] {
+                    let r = slack[k] / a;
+                    let xv = r * r;
+                    if xv < k_next {
+                        k_next = xv;
+                        any = true;
+                    }
+                }
+            }
+        }
     }
     if !any || !k_next.is_finite() {
         return None;

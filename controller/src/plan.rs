@@ -248,9 +248,10 @@ impl Plan {
             .iter()
             .fold(0.0f64, |m, u| m.max(u.abs()))
             .max(1e-9);
-        let torque_table = TorqueTable::from_problem(&problem).ok_or_else(|| {
+        let mut torque_table = TorqueTable::from_problem(&problem).ok_or_else(|| {
             PlanError::Config("the TOPP problem has fewer rows than joints".into())
         })?;
+        torque_table.dq = dq.iter().map(|v| std::array::from_fn(|k| v[k])).collect();
         Ok((problem, profile, sddot_scale, torque_table))
     }
 

@@ -93,6 +93,7 @@ fn the_cap_equals_the_general_fourier_motzkin_projection_of_the_predicted_stages
             u_scale,
             skip_ratio: 1e-2,
             horizon,
+            velocity: None,
         };
         let cap = sddot_cap(&inp);
         // The reference: at s + Δ, s + 2Δ, …, s + HΔ (Δ = ṡΔt) the next set x + 2Δu ≤ K and x ≥ 0, with the
@@ -196,6 +197,7 @@ fn dip_run(horizon: usize) -> (usize, f64) {
                 u_scale: 100.0,
                 skip_ratio: 1e-2,
                 horizon,
+                velocity: None,
             };
             let hi = match sddot_cap(&inp) {
                 Some(cap) if horizon > 0 => iv.hi.min(cap).max(iv.lo),

@@ -21,13 +21,21 @@ fn the_tick_does_not_allocate() {
             InfeasiblePolicy::PreferUpper,
             InfeasiblePolicy::LeastViolation,
         ] {
-            // The paper's law with this policy, and the robust one (observer, ceiling) beside it.
-            for mode in [PvcMode::Paper, PvcMode::Robust] {
+            // The paper's law with this policy, the robust one (observer, ceiling) beside it, and the
+            // robust one with the robot's limits (rate and velocity bounds, the velocity filter).
+            for (mode, limits) in [
+                (PvcMode::Paper, false),
+                (PvcMode::Robust, false),
+                (PvcMode::Robust, true),
+            ] {
                 let cfg = ControllerConfig {
                     controller,
                     infeasible_policy: policy,
                     pvc_mode: mode,
                     settle_max_time: 0.01,
+                    torque_rate_bounds: limits,
+                    velocity_bounds: limits,
+                    velocity_filter_hz: if limits { 100.0 } else { 0.0 },
                     ..ControllerConfig::default()
                 };
                 let mut ctrl = Controller::new(plan.clone(), cfg).unwrap();
@@ -39,7 +47,10 @@ fn the_tick_does_not_allocate() {
                     .collect();
                 let (n, sink) = allocations(|| ms.iter().map(|m| ctrl.step(m).tau[0]).sum::<f64>());
                 assert!(sink.is_finite());
-                assert_eq!(n, 0, "{controller} {policy:?} {mode:?}: the tick allocated");
+                assert_eq!(
+                    n, 0,
+                    "{controller} {policy:?} {mode:?} (robot limits {limits}): the tick allocated"
+                );
             }
         }
     }

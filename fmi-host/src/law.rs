@@ -471,6 +471,8 @@ impl FmuLaw {
                 saturated: d(6, 0.0) > 0.0,
                 tau_law: tau,
                 s_ddot_cap: bound(d(10, f64::INFINITY)),
+                // Not among the FMU's outputs.
+                rate_clipped: false,
             },
         })
     }

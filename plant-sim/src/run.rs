@@ -60,9 +60,26 @@ pub struct RunMetrics {
     pub ticks: u64,
     /// Ticks spent settling at s = 0 before the clock started.
     pub settle_ticks: u64,
+    /// The robot's limits in the controller (`torque_rate_bounds`, `velocity_bounds`): ticks whose torque it
+    /// clipped to the rate band, and path ticks where it dropped the rate or the velocity bound because
+    /// they left no s̈ inside the torque bounds. Left out of the JSON when zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rate_clipped_ticks: u64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rate_relaxed_ticks: u64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub velocity_relaxed_ticks: u64,
+    /// Steps in which the plant's torque-rate limiter clipped the applied torque
+    /// ([`PlantConfig::torque_rate_limit`]). Left out of the JSON when zero.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub plant_rate_limited_steps: u64,
     /// The plant's safety stop, when it stopped the run ([`PlantConfig::safety_stop`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stopped: Option<StopReport>,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// A safety stop as the metrics record it: where on the path, and the line a log prints.
@@ -225,6 +242,10 @@ pub fn run(
     let st = controller.state();
     let mut metrics = acc.finish(st.t_end, st.infeasible_ticks);
     metrics.stopped = stopped;
+    metrics.rate_clipped_ticks = st.rate_clipped_ticks;
+    metrics.rate_relaxed_ticks = st.rate_relaxed_ticks;
+    metrics.velocity_relaxed_ticks = st.velocity_relaxed_ticks;
+    metrics.plant_rate_limited_steps = plant.counters.rate_limited_steps;
     Ok(RunOutcome {
         metrics,
         records,
@@ -353,6 +374,10 @@ impl MetricsAccumulator {
             position_limit_ticks: self.pos_ticks,
             ticks: self.path_ticks,
             settle_ticks: self.settle_ticks,
+            rate_clipped_ticks: 0,
+            rate_relaxed_ticks: 0,
+            velocity_relaxed_ticks: 0,
+            plant_rate_limited_steps: 0,
             stopped: None,
         }
     }

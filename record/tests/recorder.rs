@@ -65,6 +65,7 @@ fn tick(i: usize) -> TickRecord {
             0 => f64::INFINITY,
             _ => 3.5 - 1e-3 * x,
         },
+        rate_clipped: false,
     };
     TickRecord {
         time: x * DT,

@@ -57,6 +57,14 @@ pub struct RunArgs {
     /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC) [controller.lookahead_ticks].
     #[arg(long)]
     pub lookahead: Option<usize>,
+    /// PVC keeps every torque within dtau_max·dt of the last command, and clips to it (ours)
+    /// [controller.torque_rate_bounds].
+    #[arg(long)]
+    pub torque_rate_bounds: bool,
+    /// PVC keeps the predicted joint velocities inside the limits, the look-ahead brakes for them (ours)
+    /// [controller.velocity_bounds].
+    #[arg(long)]
+    pub velocity_bounds: bool,
     /// Plant masses and inertias x this [plant.mass_scale].
     #[arg(long, allow_hyphen_values = true)]
     pub plant_mass_scale: Option<f64>,
@@ -133,6 +141,12 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
     }
     if let Some(v) = a.lookahead {
         o.set("controller.lookahead_ticks", v as i64);
+    }
+    if a.torque_rate_bounds {
+        o.set("controller.torque_rate_bounds", true);
+    }
+    if a.velocity_bounds {
+        o.set("controller.velocity_bounds", true);
     }
     if let Some(p) = &a.policy {
         let policy = match p.as_str() {
@@ -277,6 +291,12 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
             println!(
                 "torque-rate limiter: clipped on {} of {} plant steps",
                 o.counters.rate_limited_steps, o.counters.steps
+            );
+        }
+        if ctrl.robot_limit_bounds() {
+            println!(
+                "robot-limit bounds: torque clipped to the rate band on {} ticks; rate bound dropped on {}, velocity bound on {} path ticks",
+                m.rate_clipped_ticks, m.rate_relaxed_ticks, m.velocity_relaxed_ticks
             );
         }
         if let Some(st) = &m.stopped {

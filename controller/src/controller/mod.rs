@@ -13,8 +13,8 @@ pub use types::{Command, Diagnostics, Measurement, PathState, Phase, StepStatus,
 
 use crate::config::{ConfigError, ControllerConfig, PvcMode};
 use crate::identify::{fit_load_at_rest, LoadFit};
-use crate::lookahead::{sddot_cap, LookaheadInput};
-use crate::model::{Data, Vector7};
+use crate::lookahead::{sddot_cap, LookaheadInput, VelocityLimit};
+use crate::model::{Data, Vector7, NJ};
 use crate::plan::{Plan, PlanError};
 use crate::topp::interval_with_skip;
 use pvc::crossing_fraction;
@@ -47,11 +47,32 @@ pub struct Controller {
     /// what the load identification fits (the velocity noise of one estimate averages out).
     settle_sum: Vector7,
     settle_count: u32,
+    /// The low-pass filtered joint velocity (`velocity_filter_hz`; None before the first tick).
+    dq_filtered: Option<Vector7>,
+    /// The velocity bounds' discrepancy δ = q̇ − q̂'(s)ṡ of the measured joint velocity from the joint
+    /// path's, low-pass filtered at [`DISCREPANCY_FILTER_HZ`].
+    dq_discrepancy: Vector7,
 }
+
+/// The cut-off (Hz) of the velocity bounds' discrepancy filter: the discrepancy comes from the kinematic
+/// error and the tracking error and varies slowly; the filter keeps the measurement noise of q̇ out of the
+/// bounds (one tick turns a velocity error e into an s̈ error e/(Δt|q̈1|)).
+pub const DISCREPANCY_FILTER_HZ: f64 = 10.0;
 
 /// With load identification on, the settle phase holds the arm at least this long (s) after its blend, and
 /// the identification fits the mean of the observer's estimates over that hold.
 pub const IDENTIFY_HOLD_TIME: f64 = 0.1;
+
+/// The s̈ intervals of the robot's limits at a state ([`Controller::robot_limit_intervals_at`]): (lo, hi),
+/// empty when lo > hi, (−∞, ∞) for a bound that is off.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LimitIntervals {
+    pub rate: (f64, f64),
+    pub velocity: (f64, f64),
+}
+
+/// A torque moved by less than this (N m) to enter the rate band does not count as clipped (rounding).
+const RATE_CLIP_TOLERANCE: f64 = 1e-9;
 
 /// What the settle phase left for [`Controller::identify_load`].
 #[derive(Clone, Copy, Debug)]
@@ -118,6 +139,7 @@ impl Controller {
     /// A controller on a plan; checks the configuration.
     pub fn new(plan: Arc<Plan>, cfg: ControllerConfig) -> Result<Controller, ConfigError> {
         cfg.validate()?;
+        cfg.check_model(&plan.model.limits)?;
         let q0 = plan.model.q_mid();
         Ok(Controller {
             k_gamma: cfg.k_gamma(),
@@ -136,6 +158,8 @@ impl Controller {
             pending_identification: None,
             settle_sum: Vector7::zeros(),
             settle_count: 0,
+            dq_filtered: None,
+            dq_discrepancy: Vector7::zeros(),
         })
     }
 
@@ -160,6 +184,8 @@ impl Controller {
         self.pending_identification = None;
         self.settle_sum = Vector7::zeros();
         self.settle_count = 0;
+        self.dq_filtered = None;
+        self.dq_discrepancy = Vector7::zeros();
     }
 
     /// The settle phase ended with load identification on, and [`Controller::identify_load`] has not been
@@ -289,6 +315,21 @@ impl Controller {
                 diag,
             };
         }
+        let filtered;
+        let m = if self.cfg.velocity_filter_hz > 0.0 {
+            // First-order low-pass, exact for a held input: q̇_f += (1 − e^(−ωΔt)) (q̇ − q̇_f).
+            let w = 1.0
+                - (-2.0 * std::f64::consts::PI * self.cfg.velocity_filter_hz * self.cfg.dt).exp();
+            let f = match self.dq_filtered {
+                Some(prev) => prev + (m.dq - prev) * w,
+                None => m.dq,
+            };
+            self.dq_filtered = Some(f);
+            filtered = Measurement { dq: f, ..*m };
+            &filtered
+        } else {
+            m
+        };
         let (s, sd) = (st.s, st.s_dot);
         let dt = self.cfg.dt;
         let mut next = st;
@@ -328,16 +369,45 @@ impl Controller {
         let (sd_r, sdd_r) = profile.eval(s);
         diag.s_dot_r = sd_r;
         diag.s_ddot_r = sdd_r;
+        // The torque the rate band is centred on (the robot's torque-rate limit).
+        let rate_prev = if self.cfg.torque_rate_bounds {
+            self.rate_reference(m)
+        } else {
+            Vector7::zeros()
+        };
+        // The velocity bounds' estimate of the joint velocity now: the joint path's q̂'(s)ṡ plus the
+        // filtered discrepancy of the measurement from it.
+        let dq_now = if self.cfg.velocity_bounds {
+            let dq_path = self.plan.joint_path.eval(s).dq * sd;
+            let w = 1.0 - (-2.0 * std::f64::consts::PI * DISCREPANCY_FILTER_HZ * dt).exp();
+            self.dq_discrepancy += (m.dq - dq_path - self.dq_discrepancy) * w;
+            dq_path + self.dq_discrepancy
+        } else {
+            m.dq
+        };
         let lim = &self.plan.model.limits;
         next.ticks += 1;
         // The largest s̈ the torque bounds allow this tick (PVC only), for the end rule.
         let mut upper = f64::INFINITY;
+        // The robot-limit interval in force (docs/controller.md, "The robot's limits").
+        let mut keep = (f64::NEG_INFINITY, f64::INFINITY);
         // Robust PVC: the bounds held s̈ below the reference this tick (γ may fall), or the reference was
         // inside them (γ may rise).
         let mut limited = false;
         let mut recover = false;
         let mut sdd = match st.phase {
-            Phase::Settling | Phase::Done => 0.0,
+            Phase::Settling => 0.0,
+            // With the torque-rate bounds, the path's last s̈ fades to 0 as fast as the rate band allows
+            // (a feedforward only: the state stays at s = 1).
+            Phase::Done if self.cfg.torque_rate_bounds => {
+                let (rate, _) = self.robot_limit_intervals(&map, &dq_now, &rate_prev);
+                if rate.0 <= rate.1 {
+                    0.0f64.max(rate.0).min(rate.1)
+                } else {
+                    0.0
+                }
+            }
+            Phase::Done => 0.0,
             Phase::Path if !self.cfg.pvc => {
                 let ff = self.secant_sddot_r(s, sd, sdd_r, 1.0);
                 ff + 0.5 * self.cfg.alpha * (sd_r * sd_r - sd * sd)
@@ -357,6 +427,35 @@ impl Controller {
                 diag.s_ddot_min = iv.lo;
                 diag.s_ddot_max = iv.hi;
                 let robust = self.cfg.pvc_mode == PvcMode::Robust;
+                // The robot's limits (ours): the torque-rate and joint-velocity intervals, intersected with
+                // the torque interval. When that is empty the velocity bound gives way first (s̈ the point
+                // of the torque and rate intervals nearest to it: the margin of the velocity bound takes
+                // the overshoot), then the rate bound (the output is then clipped to it); each counted.
+                // `keep` is the part that has the last word over the ceiling and the end rule.
+                let (mut lo, mut hi) = (iv.lo, iv.hi);
+                if self.cfg.robot_limit_bounds() && iv.lo <= iv.hi {
+                    let (rate, vel) = self.robot_limit_intervals(&map, &dq_now, &rate_prev);
+                    let tr = (iv.lo.max(rate.0), iv.hi.min(rate.1));
+                    let all = (tr.0.max(vel.0), tr.1.min(vel.1));
+                    if all.0 <= all.1 {
+                        (lo, hi) = all;
+                        keep = (rate.0.max(vel.0), rate.1.min(vel.1));
+                    } else if tr.0 <= tr.1 {
+                        let x = if vel.1 < tr.0 { tr.0 } else { tr.1 };
+                        (lo, hi) = (x, x);
+                        keep = (x, x);
+                        next.velocity_relaxed_ticks += 1;
+                    } else {
+                        let tv = (iv.lo.max(vel.0), iv.hi.min(vel.1));
+                        if tv.0 <= tv.1 {
+                            (lo, hi) = tv;
+                            keep = vel;
+                        } else {
+                            next.velocity_relaxed_ticks += 1;
+                        }
+                        next.rate_relaxed_ticks += 1;
+                    }
+                }
                 // Robust PVC: the speed ceiling. s̈ may bring ṡ up to (1 + ε)γṡ_r above the reference's own
                 // acceleration u_r, whatever the lower bound asks (docs/controller.md, "Robust PVC").
                 let v_ref = st.gamma * sd_r;
@@ -365,10 +464,15 @@ impl Controller {
                 } else {
                     f64::INFINITY
                 };
-                recover = robust && iv.lo <= u_r && u_r <= iv.hi;
+                recover = robust && lo <= u_r && u_r <= hi;
                 if iv.lo <= iv.hi {
-                    let mut hi = iv.hi;
+                    // The largest s̈ the bounds allow, for the end rule.
+                    upper = hi;
                     if self.cfg.lookahead_ticks > 0 {
+                        // The look-ahead brakes onto a curve one margin lower than the tick's bound: the
+                        // rate-limited change of s̈ overshoots it into the gap.
+                        let dq_max =
+                            self.plan.model.limits.qd_max * (1.0 - 2.0 * self.cfg.velocity_margin);
                         let inp = LookaheadInput {
                             table: &self.plan.torque_table,
                             s,
@@ -383,15 +487,18 @@ impl Controller {
                             u_scale: self.plan.sddot_scale,
                             skip_ratio: self.cfg.bound_skip_ratio,
                             horizon: self.cfg.lookahead_ticks,
+                            velocity: self.cfg.velocity_bounds.then_some(VelocityLimit {
+                                dq: dq_now.as_ref(),
+                                dq_max: dq_max.as_ref(),
+                            }),
                         };
                         if let Some(cap) = sddot_cap(&inp) {
                             diag.s_ddot_cap = cap;
                             // The lower bound keeps its precedence over the look-ahead.
-                            hi = hi.min(cap).max(iv.lo);
+                            hi = hi.min(cap).max(lo);
                         }
                     }
-                    upper = iv.hi;
-                    let v = u_r.max(iv.lo).min(hi).min(ceiling);
+                    let v = u_r.max(lo).min(hi).min(ceiling);
                     limited = v < u_r;
                     recover &= !limited;
                     v
@@ -421,6 +528,9 @@ impl Controller {
                 .max(floor_ref.min(upper))
                 .max((self.cfg.creep_speed - sd) / dt);
         }
+        if keep.0 <= keep.1 {
+            sdd = sdd.max(keep.0).min(keep.1);
+        }
         let mut tau = map.beta1 * sdd + map.beta2;
         if tau.iter().any(|v| !v.is_finite()) {
             // A torque map the numbers could not hold (a measurement finite but far out of range): hold the
@@ -441,6 +551,23 @@ impl Controller {
         if lim.clamp_torque(&mut tau) {
             diag.saturated = true;
             next.saturated_ticks += 1;
+        }
+        if self.cfg.torque_rate_bounds {
+            // The output inside the rate band of the last command (what libfranka's limiter would do).
+            let prev = rate_prev;
+            let mut clipped = false;
+            for i in 0..NJ {
+                let d = lim.dtau_max[i] * dt;
+                let lo = (prev[i] - d).max(lim.tau_min[i]);
+                let hi = (prev[i] + d).min(lim.tau_max[i]);
+                let c = tau[i].max(lo).min(hi);
+                clipped |= (c - tau[i]).abs() > RATE_CLIP_TOLERANCE;
+                tau[i] = c;
+            }
+            if clipped {
+                diag.rate_clipped = true;
+                next.rate_clipped_ticks += 1;
+            }
         }
         match st.phase {
             Phase::Settling => {
@@ -514,6 +641,86 @@ impl Controller {
             status: StepStatus::Ok,
             diag,
         }
+    }
+
+    /// The velocity limits the velocity bounds keep: (1 − margin)·q̇_max.
+    fn velocity_limits(&self) -> Vector7 {
+        self.plan.model.limits.qd_max * (1.0 - self.cfg.velocity_margin)
+    }
+
+    /// The torque the rate band is centred on: the last command, or at the first tick the model's gravity
+    /// torque at the measured pose (what holds the arm at rest).
+    fn rate_reference(&mut self, m: &Measurement) -> Vector7 {
+        if self.state.ticks == 0 {
+            crate::model::gravity(&self.plan.model, &mut self.data, &m.q) - self.disturbance
+        } else {
+            self.last_tau
+        }
+    }
+
+    /// The s̈ intervals of the robot's limits at this tick (docs/controller.md, "The robot's limits"):
+    /// (a) every torque β1 s̈ + β2 within `dtau_max`·Δt of the last command, (b) every joint velocity
+    /// q̇ + Δt (q̈1 s̈ + q̈2) predicted through the model within (1 − margin)·q̇_max. An interval that is off
+    /// is (−∞, ∞); a joint whose torque or velocity s̈ barely moves is left out, as in the torque bounds.
+    pub(super) fn robot_limit_intervals(
+        &self,
+        map: &TorqueMap,
+        dq: &Vector7,
+        prev: &Vector7,
+    ) -> ((f64, f64), (f64, f64)) {
+        let full = (f64::NEG_INFINITY, f64::INFINITY);
+        let dt = self.cfg.dt;
+        let (u_scale, skip) = (self.plan.sddot_scale, self.cfg.bound_skip_ratio);
+        let rate = if self.cfg.torque_rate_bounds {
+            let lim = &self.plan.model.limits;
+            let band = lim.dtau_max * dt;
+            let lo = (prev - band).sup(&lim.tau_min);
+            let hi = (prev + band).inf(&lim.tau_max);
+            let iv = interval_with_skip(
+                map.beta1.as_slice(),
+                map.beta2.as_slice(),
+                lo.as_slice(),
+                hi.as_slice(),
+                u_scale,
+                skip,
+            );
+            (iv.lo, iv.hi)
+        } else {
+            full
+        };
+        let vel = if self.cfg.velocity_bounds {
+            let v = self.velocity_limits();
+            let a = map.qdd1 * dt;
+            let b = dq + map.qdd2 * dt;
+            let iv = interval_with_skip(
+                a.as_slice(),
+                b.as_slice(),
+                (-v).as_slice(),
+                v.as_slice(),
+                u_scale,
+                skip,
+            );
+            (iv.lo, iv.hi)
+        } else {
+            full
+        };
+        (rate, vel)
+    }
+
+    /// The torque map at a state and the s̈ intervals of the robot's limits there, for tests and tools (does
+    /// not advance the controller): the torque-rate interval around `tau_prev` and the velocity interval
+    /// for the measured q̇ ([`ControllerConfig::torque_rate_bounds`], [`ControllerConfig::velocity_bounds`];
+    /// (−∞, ∞) for one that is off).
+    pub fn robot_limit_intervals_at(
+        &mut self,
+        m: &Measurement,
+        s: f64,
+        s_dot: f64,
+        tau_prev: &Vector7,
+    ) -> Option<(TorqueMap, LimitIntervals)> {
+        let map = self.torque_map(m, s, s_dot, &RefOffset::NONE, false)?.0;
+        let (rate, velocity) = self.robot_limit_intervals(&map, &m.dq, tau_prev);
+        Some((map, LimitIntervals { rate, velocity }))
     }
 
     /// The torque map at a state, for tests and tools (does not advance the controller).

@@ -12,6 +12,10 @@ use nalgebra::{Matrix6, Matrix6x2, Vector3, Vector6};
 pub struct TorqueMap {
     pub beta1: Vector7,
     pub beta2: Vector7,
+    /// The joint acceleration the controller's model predicts for that torque, q̈ = B̂⁻¹(τ − n̂ + d̂) =
+    /// `qdd1` s̈ + `qdd2` (computed only with `velocity_bounds` on; zeros otherwise).
+    pub qdd1: Vector7,
+    pub qdd2: Vector7,
 }
 
 /// A time-domain offset of the position reference (start phase): p_ref = p_d + p, with velocity v and
@@ -121,6 +125,24 @@ impl Controller {
         let beta1 = jr.column(0) + b * g1;
         // The observed torque the model does not explain is compensated (0 without the observer).
         let beta2 = jr.column(1) + b * g2 + n - self.disturbance;
-        Some((TorqueMap { beta1, beta2 }, p_ref, angle, dp))
+        // q̈ = B̂⁻¹(τ − n̂ + d̂) = B̂⁻¹Ĵᵀr + Γ: the model's prediction, for the velocity bounds.
+        let (qdd1, qdd2) = if c.velocity_bounds {
+            let mut a = jr;
+            chol_b.solve_mut(&mut a);
+            (a.column(0) + g1, a.column(1) + g2)
+        } else {
+            (Vector7::zeros(), Vector7::zeros())
+        };
+        Some((
+            TorqueMap {
+                beta1,
+                beta2,
+                qdd1,
+                qdd2,
+            },
+            p_ref,
+            angle,
+            dp,
+        ))
     }
 }

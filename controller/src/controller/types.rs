@@ -101,6 +101,9 @@ pub struct Diagnostics {
     pub tau_law: Vector7,
     /// The look-ahead's cap on s̈ (+∞ when none; [`crate::lookahead`]).
     pub s_ddot_cap: f64,
+    /// With `torque_rate_bounds`: the torque had to be clipped to the rate band of the last command.
+    #[serde(default)]
+    pub rate_clipped: bool,
 }
 
 impl Diagnostics {
@@ -125,6 +128,7 @@ impl Diagnostics {
             saturated: false,
             tau_law: Vector7::zeros(),
             s_ddot_cap: f64::INFINITY,
+            rate_clipped: false,
         }
     }
 }
@@ -155,6 +159,15 @@ pub struct PathState {
     /// Ticks whose torque was saturated.
     #[serde(default)]
     pub saturated_ticks: u64,
+    /// With `torque_rate_bounds`: ticks whose torque had to be clipped to the rate band.
+    #[serde(default)]
+    pub rate_clipped_ticks: u64,
+    /// With the robot-limit bounds: path ticks where their intersection with the torque bounds was empty and
+    /// the rate bound (`rate_relaxed_ticks`) or the velocity bound too (`velocity_relaxed_ticks`) was dropped.
+    #[serde(default)]
+    pub rate_relaxed_ticks: u64,
+    #[serde(default)]
+    pub velocity_relaxed_ticks: u64,
     /// Time from the clock start to s = 1, once reached (interpolated inside the last tick).
     pub t_end: Option<f64>,
     /// p_d(0) minus the first measured TCP position: the start phase blends this offset away.
@@ -173,6 +186,9 @@ impl PathState {
             path_ticks: 0,
             infeasible_ticks: 0,
             saturated_ticks: 0,
+            rate_clipped_ticks: 0,
+            rate_relaxed_ticks: 0,
+            velocity_relaxed_ticks: 0,
             t_end: None,
             start_offset: None,
         }
