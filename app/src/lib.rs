@@ -3,6 +3,7 @@
 
 pub mod artifacts;
 pub mod cli;
+pub mod experiment;
 pub mod plots;
 pub mod report;
 pub mod robustness;

@@ -22,6 +22,9 @@ enum Command {
     Plan(cli::plan_cmd::PlanCmdArgs),
     /// The paper's simulation study (Tables I-II, Figures 1-3): the main job.
     Study(cli::study_cmd::StudyArgs),
+    /// The paper's experiment (Table III, Figures 4-5) in simulation: the robot's limits on the plant, the
+    /// paper's PVC and ours.
+    Experiment(cli::experiment_cmd::ExperimentArgs),
     /// One closed-loop run of the controller against the simulated Panda.
     Run(Box<cli::run_cmd::RunArgs>),
     /// The paper's tuning of k_gamma for one controller and scenario.
@@ -61,6 +64,7 @@ fn main() -> std::process::ExitCode {
         Command::Model(a) => cli::model_cmd::run(a),
         Command::Plan(a) => cli::plan_cmd::run(a),
         Command::Study(a) => cli::study_cmd::run(a),
+        Command::Experiment(a) => cli::experiment_cmd::run(a),
         Command::Run(a) => cli::run_cmd::run_cmd(a),
         Command::Tune(a) => cli::tune_cmd::run(a),
         Command::Robustness(a) => cli::robustness_cmd::run(a),

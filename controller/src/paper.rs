@@ -260,10 +260,81 @@ pub fn published_row(scenario: &Scenario, controller: u8, pvc: bool) -> Option<P
     Some(table[c + if pvc { 3 } else { 0 }])
 }
 
+/// The experiment of §VII (Table III): the Controllers 1–3 + PVC rows measured on the real Panda with a
+/// 185 mm tool, planned with the 103.4 mm TCP. k_γ 50, 50, 5; K_q/D_q 100/20, –/40, 400/40; α = 20.
+const TABLE_III: [PaperRow; 3] = [
+    row(
+        [11.88, 0.22, 16.58, 0.33, 2.43, 0.143],
+        Some(50.0),
+        Some(100.0),
+        20.0,
+    ),
+    row(
+        [13.71, 0.19, 22.93, 0.33, 2.32, 0.091],
+        Some(50.0),
+        None,
+        40.0,
+    ),
+    row(
+        [12.58, 0.21, 17.89, 0.34, 2.20, 0.035],
+        Some(5.0),
+        Some(400.0),
+        40.0,
+    ),
+];
+
+/// T_nom of the experiment's profile implied by Table III, T / (1 + ΔP), the same for all three rows to
+/// 2 ms (the paper does not print it).
+pub const EXPERIMENT_T_NOM: f64 = 2.126;
+
+/// Where the paper's experiments without PVC were stopped by a joint velocity limit (§VII: s ≈ 0.34).
+pub const EXPERIMENT_STOP_S: f64 = 0.34;
+
+/// The experiment's TCP of the real tool along the flange z axis (m); the plan uses the model's 0.1034 m.
+pub const EXPERIMENT_TOOL_TCP: f64 = 0.185;
+
+/// Table III's row of Controller 1..3 + PVC.
+pub fn experiment_row(controller: u8) -> Option<PaperRow> {
+    let c = (controller as usize).checked_sub(1).filter(|&c| c < 3)?;
+    Some(TABLE_III[c])
+}
+
+/// The controller of an experiment run: Table III's parameters for `controller`, PVC on or off, the
+/// paper's PVC law (`k_gamma` None: Table III's value).
+pub fn experiment_controller_config(
+    controller: Nullspace,
+    pvc: bool,
+    k_gamma: Option<f64>,
+) -> ControllerConfig {
+    let row = TABLE_III[controller.number() as usize - 1];
+    ControllerConfig {
+        controller,
+        pvc,
+        alpha: 20.0,
+        k_gamma: if pvc { k_gamma.or(row.k_gamma) } else { None },
+        k_q: Some(row.k_q.unwrap_or(0.0)),
+        d_q: Some(row.d_q),
+        pvc_mode: PvcMode::Paper,
+        ..ControllerConfig::default()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::setup::{NoTable, Setup};
+
+    #[test]
+    fn table_iii_implies_one_nominal_time() {
+        for c in 1..=3 {
+            let r = experiment_row(c).unwrap();
+            let t_nom = r.t / (1.0 + r.dp);
+            assert!((t_nom - EXPERIMENT_T_NOM).abs() < 3e-3, "C{c}: {t_nom}");
+        }
+        assert!(experiment_row(0).is_none());
+        let c2 = experiment_controller_config(Nullspace::Damping, true, None);
+        assert_eq!((c2.k_gamma(), c2.k_q(), c2.d_q()), (50.0, 0.0, 40.0));
+    }
 
     #[derive(Debug, Default, serde::Deserialize)]
     #[serde(default, deny_unknown_fields)]

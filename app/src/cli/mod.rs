@@ -5,6 +5,7 @@
 //! file's keys. A flag is checked here, so that its error names the flag; the setup then checks everything
 //! again, whichever layer a value came from.
 
+pub mod experiment_cmd;
 pub mod model_cmd;
 pub mod plan_cmd;
 pub mod robustness_cmd;
@@ -51,6 +52,8 @@ pub enum CliError {
     #[error(transparent)]
     Study(#[from] StudyError),
     #[error(transparent)]
+    Experiment(#[from] crate::experiment::ExperimentError),
+    #[error(transparent)]
     Artifact(#[from] ArtifactError),
     #[error(transparent)]
     Plot(#[from] PlotError),
@@ -71,6 +74,7 @@ impl CliError {
             CliError::Plan(_)
             | CliError::Run(_)
             | CliError::Study(_)
+            | CliError::Experiment(_)
             | CliError::Artifact(_)
             | CliError::Plot(_)
             | CliError::Failed(_) => 1,

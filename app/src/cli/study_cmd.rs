@@ -29,7 +29,7 @@ pub struct StudyArgs {
     pub quiet: bool,
 }
 
-fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
+pub(super) fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
     match s {
         "tuned" => Ok(KGammaChoice::Tuned),
         "paper" => Ok(KGammaChoice::Paper),

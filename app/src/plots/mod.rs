@@ -14,7 +14,7 @@ mod path;
 mod signals;
 
 pub use heatmap::{robustness_figures, HeatMetric};
-pub use path::path_figure;
+pub use path::{path_figure, path_figure_in};
 pub use signals::signals_figure;
 
 use plotters::coord::Shift;

@@ -12,6 +12,9 @@ struct PathFigure<'a> {
     /// Data bounds (mm).
     x: (f64, f64),
     y: (f64, f64),
+    /// The axis descriptions, and whether one mm is the same length on both.
+    axes: (&'a str, &'a str),
+    equal_aspect: bool,
 }
 
 const PATH_MARGIN: u32 = 20;
@@ -37,25 +40,35 @@ impl Figure for PathFigure<'_> {
         let yr = padded(self.y.0, self.y.1, 0.06);
         let scale = ((xr.end - xr.start) / px).max((yr.end - yr.start) / py); // mm per pixel
         let (cx, cy) = ((xr.start + xr.end) / 2.0, (yr.start + yr.end) / 2.0);
-        let (hx, hy) = (scale * px / 2.0, scale * py / 2.0);
+        let (hx, hy) = if self.equal_aspect {
+            (scale * px / 2.0, scale * py / 2.0)
+        } else {
+            ((xr.end - xr.start) / 2.0, (yr.end - yr.start) / 2.0)
+        };
         let mut chart = ChartBuilder::on(&plot_area)
             .margin(PATH_MARGIN)
             .x_label_area_size(PATH_X_LABEL)
             .y_label_area_size(PATH_Y_LABEL)
             .build_cartesian_2d((cx - hx)..(cx + hx), (cy - hy)..(cy + hy))
             .map_err(err)?;
-        let dec = decimals(2.0 * hx.max(hy) / 10.0);
-        let fmt = move |v: &f64| tick_label(*v, dec);
+        let (dec_x, dec_y) = if self.equal_aspect {
+            let d = decimals(2.0 * hx.max(hy) / 10.0);
+            (d, d)
+        } else {
+            (decimals(2.0 * hx / 10.0), decimals(2.0 * hy / 10.0))
+        };
+        let fmt = move |v: &f64| tick_label(*v, dec_x);
+        let fmt_y = move |v: &f64| tick_label(*v, dec_y);
         chart
             .configure_mesh()
-            .x_desc("x (mm)")
-            .y_desc("y (mm)")
+            .x_desc(self.axes.0)
+            .y_desc(self.axes.1)
             .axis_desc_style(text_style(LABEL_SIZE))
             .label_style(text_style(TICK_SIZE))
             .light_line_style(RGBColor(240, 240, 240))
             .bold_line_style(RGBColor(210, 210, 210))
             .x_label_formatter(&fmt)
-            .y_label_formatter(&fmt)
+            .y_label_formatter(&fmt_y)
             .draw()
             .map_err(err)?;
 
@@ -82,6 +95,20 @@ pub fn path_figure(
     title: &str,
     reference_xy: &[(f64, f64)],
     runs: &[PathRun],
+) -> Result<Vec<PathBuf>, PlotError> {
+    path_figure_in(base, title, reference_xy, runs, ("x (mm)", "y (mm)"), true)
+}
+
+/// [`path_figure`] in another projection: the points of [`PathRun::xy`] and the reference are the
+/// projection's two coordinates (m), `axes` their descriptions; without `equal_aspect` each axis spans its
+/// own data (to show millimetre deviations across a path half a metre wide).
+pub fn path_figure_in(
+    base: impl AsRef<Path>,
+    title: &str,
+    reference_xy: &[(f64, f64)],
+    runs: &[PathRun],
+    axes: (&str, &str),
+    equal_aspect: bool,
 ) -> Result<Vec<PathBuf>, PlotError> {
     let base = base.as_ref();
     let mm = |xy: &[(f64, f64)]| -> Vec<(f64, f64)> {
@@ -114,6 +141,8 @@ pub fn path_figure(
             runs,
             x,
             y,
+            axes,
+            equal_aspect,
         },
     )
 }

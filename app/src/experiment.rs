@@ -1,0 +1,802 @@
+//! The paper's experiment (§VII, Table III, Figures 4–5) in simulation: the nominal Panda with the 103.4 mm
+//! TCP as the controller's model, a plan with the model file's torque, velocity and acceleration limits,
+//! and a plant that behaves like the robot (the real 185 mm tool, Gaz friction, noise on the measured q̇,
+//! libfranka's torque-rate limiter, the safety stop on a joint limit). Controllers 1–3 run without PVC,
+//! with the paper's PVC (torque bounds only) and with the PVC of the robot's limits (ours:
+//! torque-rate and velocity bounds, docs/controller.md "The robot's limits").
+
+use crate::study::{Finding, KGammaChoice};
+use serde::Serialize;
+use std::sync::Arc;
+use std::time::Instant;
+use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
+use tspvc_controller::controller::Phase;
+use tspvc_controller::model::Model;
+use tspvc_controller::paper::{self, experiment_row, PaperRow};
+use tspvc_controller::plan::{AccelerationLimits, LimitSource, Plan, PlanConfig, PlanError};
+use tspvc_plant_sim::parallel::parallel_map;
+use tspvc_plant_sim::plant::{PlantConfig, StopKind};
+use tspvc_plant_sim::run::{run, RunError, RunLimits, RunMetrics, RunOutcome};
+use tspvc_plant_sim::tune::tune;
+
+/// The measured joint velocity's noise of the experiment's plant (rad/s, standard deviation): an
+/// assumption, the paper does not give one.
+pub const DEFAULT_DQ_NOISE: f64 = 1e-3;
+
+/// The cut-off of the velocity filter the robot-limit PVC runs use (Hz): the noise would otherwise eat the
+/// torque-rate band through the observer and the damping terms.
+pub const ROBOT_LIMITS_VELOCITY_FILTER_HZ: f64 = 100.0;
+
+/// Which path-velocity control a run uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PvcVariant {
+    /// No PVC: s̈ tracks the nominal profile.
+    None,
+    /// The paper's PVC: torque bounds only.
+    Paper,
+    /// Ours: the robust PVC with the torque-rate and joint-velocity bounds.
+    RobotLimits,
+}
+
+impl PvcVariant {
+    pub const ALL: [PvcVariant; 3] = [PvcVariant::None, PvcVariant::Paper, PvcVariant::RobotLimits];
+
+    /// "", " + PVC", " + PVC (robot limits)".
+    pub fn suffix(self) -> &'static str {
+        match self {
+            PvcVariant::None => "",
+            PvcVariant::Paper => " + PVC",
+            PvcVariant::RobotLimits => " + PVC (robot limits)",
+        }
+    }
+
+    /// The file-name part: "", "_pvc", "_pvc_limits".
+    pub fn stem(self) -> &'static str {
+        match self {
+            PvcVariant::None => "",
+            PvcVariant::Paper => "_pvc",
+            PvcVariant::RobotLimits => "_pvc_limits",
+        }
+    }
+}
+
+/// Options of the experiment.
+#[derive(Clone, Debug)]
+pub struct ExperimentOptions {
+    pub threads: usize,
+    /// k_γ of the PVC runs: Table III's (the default) or tuned on this plant as in the study.
+    pub k_gamma: KGammaChoice,
+    /// Standard deviation of the noise on the measured q̇ (rad/s) and its seed.
+    pub dq_noise: f64,
+    pub noise_seed: u64,
+    /// Keep every tick (for the MCAP files and the figures; the findings on γ need it too).
+    pub record: bool,
+    pub progress: bool,
+}
+
+impl Default for ExperimentOptions {
+    fn default() -> Self {
+        ExperimentOptions {
+            threads: tspvc_plant_sim::parallel::default_threads(),
+            k_gamma: KGammaChoice::Paper,
+            dq_noise: DEFAULT_DQ_NOISE,
+            noise_seed: 1,
+            record: true,
+            progress: true,
+        }
+    }
+}
+
+/// One run of `experiment.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExperimentRun {
+    pub controller: u8,
+    pub pvc: PvcVariant,
+    /// The k_γ used (null without PVC), the tuned one (with `--k-gamma tuned`) and Table III's.
+    pub k_gamma: Option<f64>,
+    pub k_gamma_tuned: Option<f64>,
+    pub k_gamma_paper: Option<f64>,
+    pub alpha: f64,
+    #[serde(rename = "K_q")]
+    pub k_q: Option<f64>,
+    #[serde(rename = "D_q")]
+    pub d_q: f64,
+    #[serde(flatten)]
+    pub metrics: RunMetrics,
+    /// γ at the end of the path and its spread (max − min) over the last quarter of the path ticks (null
+    /// without a recording).
+    pub gamma_end: Option<f64>,
+    pub gamma_spread_last_quarter: Option<f64>,
+    /// Table III's row (the paper's PVC runs only).
+    pub paper: Option<PaperRow>,
+    pub files: Vec<String>,
+}
+
+/// `experiment.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExperimentJson {
+    #[serde(rename = "T_nom")]
+    pub t_nom: f64,
+    #[serde(rename = "T_nom_paper")]
+    pub t_nom_paper: f64,
+    pub plan: PlanConfig,
+    pub plant: PlantConfig,
+    /// The TCP offsets of the controller's model and of the plant's tool (m).
+    pub model_tcp: f64,
+    pub plant_tcp: f64,
+    /// The paper's stop without PVC (s ≈ 0.34).
+    pub paper_stop_s: f64,
+    pub runs: Vec<ExperimentRun>,
+    /// The paper's findings of §VII decided with the paper's PVC, then with ours in its place.
+    pub findings: Vec<Finding>,
+    pub findings_robot_limits: Vec<Finding>,
+    /// The issue's acceptance of the robot-limit PVC: no stop, no torque beyond a limit, no infeasible tick
+    /// of the extended bounds, no tick clipped to the rate limit.
+    pub checks: Vec<Finding>,
+    pub k_gamma_choice: KGammaChoice,
+    pub threads: usize,
+    pub timings: crate::study::StudyTimings,
+}
+
+/// The experiment's numbers and the recorded runs (C1..C3 × [`PvcVariant::ALL`], controller-major).
+pub struct ExperimentResult {
+    pub json: ExperimentJson,
+    pub plan: Arc<Plan>,
+    pub outcomes: Vec<RunOutcome>,
+}
+
+/// An experiment failure.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+fn say(opts: &ExperimentOptions, msg: &str) {
+    if opts.progress {
+        eprintln!("{msg}");
+    }
+}
+
+/// The plant of the experiment: the real tool, friction, velocity noise, the rate limiter, the safety stop.
+pub fn experiment_plant(opts: &ExperimentOptions) -> PlantConfig {
+    PlantConfig {
+        friction: true,
+        dq_noise_std: opts.dq_noise,
+        noise_seed: opts.noise_seed,
+        torque_rate_limit: true,
+        safety_stop: true,
+        tcp_offset: Some(paper::EXPERIMENT_TOOL_TCP),
+        ..PlantConfig::default()
+    }
+}
+
+/// The plan of the experiment: the torque, velocity and acceleration limits of the model file.
+pub fn experiment_plan_config() -> PlanConfig {
+    PlanConfig {
+        velocity_limits: true,
+        acceleration_limits: Some(AccelerationLimits::From(LimitSource::Model)),
+        ..PlanConfig::default()
+    }
+}
+
+/// The controller of a run: Table III's parameters, and for [`PvcVariant::RobotLimits`] the robust PVC with
+/// the torque-rate and velocity bounds and the velocity filter.
+pub fn experiment_controller(
+    c: Nullspace,
+    v: PvcVariant,
+    k_gamma: Option<f64>,
+) -> ControllerConfig {
+    let base = paper::experiment_controller_config(c, v != PvcVariant::None, k_gamma);
+    match v {
+        PvcVariant::RobotLimits => ControllerConfig {
+            pvc_mode: PvcMode::Robust,
+            torque_rate_bounds: true,
+            velocity_bounds: true,
+            velocity_filter_hz: ROBOT_LIMITS_VELOCITY_FILTER_HZ,
+            ..base
+        },
+        _ => base,
+    }
+}
+
+/// γ at the end and its spread over the last quarter of the path ticks.
+fn gamma_settling(o: &RunOutcome) -> (Option<f64>, Option<f64>) {
+    let g: Vec<f64> = o
+        .records
+        .iter()
+        .filter(|r| r.command.diag.phase == Phase::Path)
+        .map(|r| r.command.diag.gamma)
+        .collect();
+    if g.len() < 8 {
+        return (None, None);
+    }
+    let tail = &g[g.len() * 3 / 4..];
+    let (lo, hi) = tail
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    (g.last().copied(), Some(hi - lo))
+}
+
+/// Plans and runs the experiment.
+pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, ExperimentError> {
+    let t_start = Instant::now();
+    let nominal = Model::panda();
+    say(
+        opts,
+        "planning the paper's circle on the nominal Panda (TCP 103.4 mm) with its torque, velocity and acceleration limits ...",
+    );
+    let plan = Arc::new(Plan::new(
+        nominal.clone(),
+        paper::circle(),
+        experiment_plan_config(),
+    )?);
+    let t_plan = t_start.elapsed().as_secs_f64();
+    say(
+        opts,
+        &format!(
+            "  T_nom = {:.4} s (Table III implies {} s)",
+            plan.t_nom(),
+            paper::EXPERIMENT_T_NOM
+        ),
+    );
+    let plant = experiment_plant(opts);
+    let t_tune0 = Instant::now();
+    // (controller, variant) → tuned k_γ.
+    let mut tuned = [[None; 3]; 3];
+    if opts.k_gamma == KGammaChoice::Tuned {
+        say(
+            opts,
+            "tuning k_gamma on the experiment's plant (smallest value in [0, 3000] without torque violations) ...",
+        );
+        for c in Nullspace::ALL {
+            for (vi, v) in PvcVariant::ALL.into_iter().enumerate().skip(1) {
+                let r = tune(
+                    &plan,
+                    &nominal,
+                    &experiment_controller(c, v, None),
+                    &plant,
+                    opts.threads,
+                )?;
+                say(
+                    opts,
+                    &format!(
+                        "  {c}{}: k_gamma = {}",
+                        v.suffix(),
+                        r.k_gamma
+                            .map_or("none <= 3000".into(), |k| format!("{k:.1}"))
+                    ),
+                );
+                tuned[c.number() as usize - 1][vi] = r.k_gamma;
+            }
+        }
+    }
+    let t_tune = t_tune0.elapsed().as_secs_f64();
+    let jobs: Vec<(Nullspace, usize, PvcVariant)> = Nullspace::ALL
+        .into_iter()
+        .flat_map(|c| {
+            PvcVariant::ALL
+                .into_iter()
+                .enumerate()
+                .map(move |(vi, v)| (c, vi, v))
+        })
+        .collect();
+    let k_of = |c: Nullspace, vi: usize| match opts.k_gamma {
+        KGammaChoice::Paper => None,
+        KGammaChoice::Tuned => Some(tuned[c.number() as usize - 1][vi].unwrap_or(3000.0)),
+    };
+    say(
+        opts,
+        &format!(
+            "running {} closed-loop runs on {} threads ...",
+            jobs.len(),
+            opts.threads
+        ),
+    );
+    let t_runs0 = Instant::now();
+    let results = parallel_map(&jobs, opts.threads, |&(c, vi, v)| {
+        let cfg = experiment_controller(c, v, k_of(c, vi));
+        let r = run(
+            &plan,
+            &nominal,
+            &cfg,
+            &plant,
+            &RunLimits::default(),
+            opts.record,
+        );
+        if let Ok(o) = &r {
+            let m = &o.metrics;
+            let end = match &m.stopped {
+                Some(st) => st.message.clone(),
+                None if m.completed => format!("completed, T = {:.3} s", m.t),
+                None => "not completed".into(),
+            };
+            say(
+                opts,
+                &format!("  {c}{}: {end}, RMSE {:.2} mm", v.suffix(), m.rmse_pos_mm),
+            );
+        }
+        r
+    });
+    let t_runs = t_runs0.elapsed().as_secs_f64();
+    let mut runs = Vec::new();
+    let mut outcomes = Vec::new();
+    for ((c, vi, v), r) in jobs.into_iter().zip(results) {
+        let o = r?;
+        let cfg = experiment_controller(c, v, k_of(c, vi));
+        let (gamma_end, spread) = gamma_settling(&o);
+        runs.push(ExperimentRun {
+            controller: c.number(),
+            pvc: v,
+            k_gamma: cfg.pvc.then(|| cfg.k_gamma()),
+            k_gamma_tuned: if cfg.pvc {
+                tuned[c.number() as usize - 1][vi]
+            } else {
+                None
+            },
+            k_gamma_paper: cfg
+                .pvc
+                .then(|| experiment_row(c.number()).and_then(|r| r.k_gamma))
+                .flatten(),
+            alpha: cfg.alpha,
+            k_q: (c != Nullspace::Damping).then(|| cfg.k_q()),
+            d_q: cfg.d_q(),
+            metrics: o.metrics.clone(),
+            gamma_end: if cfg.pvc { gamma_end } else { None },
+            gamma_spread_last_quarter: if cfg.pvc { spread } else { None },
+            paper: (v == PvcVariant::Paper)
+                .then(|| experiment_row(c.number()))
+                .flatten(),
+            files: Vec::new(),
+        });
+        outcomes.push(o);
+    }
+    let findings_paper = findings(&runs, PvcVariant::Paper);
+    let findings_ours = findings(&runs, PvcVariant::RobotLimits);
+    let checks = checks(&runs);
+    Ok(ExperimentResult {
+        json: ExperimentJson {
+            t_nom: plan.t_nom(),
+            t_nom_paper: paper::EXPERIMENT_T_NOM,
+            plan: plan.config.clone(),
+            plant,
+            model_tcp: nominal.description.tcp_offset,
+            plant_tcp: paper::EXPERIMENT_TOOL_TCP,
+            paper_stop_s: paper::EXPERIMENT_STOP_S,
+            runs,
+            findings: findings_paper,
+            findings_robot_limits: findings_ours,
+            checks,
+            k_gamma_choice: opts.k_gamma,
+            threads: opts.threads,
+            timings: crate::study::StudyTimings {
+                planning: t_plan,
+                tuning: t_tune,
+                runs: t_runs,
+                files: 0.0,
+                total: t_start.elapsed().as_secs_f64(),
+            },
+        },
+        plan,
+        outcomes,
+    })
+}
+
+fn find(runs: &[ExperimentRun], controller: u8, v: PvcVariant) -> &ExperimentRun {
+    runs.iter()
+        .find(|r| r.controller == controller && r.pvc == v)
+        .expect("every controller ran with every variant")
+}
+
+/// How a run ended, for evidence: "stopped at s = 0.078 (joint 4 velocity)" or "completed".
+fn ending(r: &ExperimentRun) -> String {
+    match &r.metrics.stopped {
+        Some(st) => format!(
+            "stopped at s = {:.3} (joint {} {})",
+            st.s,
+            st.stop.joint,
+            match st.stop.kind {
+                StopKind::Velocity => "velocity",
+                StopKind::Position => "position",
+            }
+        ),
+        None if r.metrics.completed => "completed".into(),
+        None => "not completed".into(),
+    }
+}
+
+/// The findings of §VII, decided on the runs of `with` (the paper's PVC or ours) and those without PVC.
+pub fn findings(runs: &[ExperimentRun], with: PvcVariant) -> Vec<Finding> {
+    let mut out = Vec::new();
+    let off: Vec<&ExperimentRun> = (1..=3).map(|c| find(runs, c, PvcVariant::None)).collect();
+    let on: Vec<&ExperimentRun> = (1..=3).map(|c| find(runs, c, with)).collect();
+    out.push(Finding {
+        claim: format!(
+            "Without PVC the runs stop on a joint velocity limit (paper: at s = {})",
+            paper::EXPERIMENT_STOP_S
+        ),
+        reproduced: off.iter().all(|r| {
+            r.metrics
+                .stopped
+                .as_ref()
+                .is_some_and(|s| s.stop.kind == StopKind::Velocity)
+        }),
+        evidence: off
+            .iter()
+            .map(|r| format!("C{} {}", r.controller, ending(r)))
+            .collect::<Vec<_>>()
+            .join(", "),
+    });
+    out.push(Finding {
+        claim: "With PVC the torque limits hold for all three controllers, Controller 1 included"
+            .into(),
+        reproduced: on.iter().all(|r| {
+            r.metrics.completed
+                && r.metrics.stopped.is_none()
+                && r.metrics.torque_violation_ticks == 0
+        }),
+        evidence: on
+            .iter()
+            .map(|r| {
+                format!(
+                    "C{} {}, violation ticks {}",
+                    r.controller,
+                    ending(r),
+                    r.metrics.torque_violation_ticks
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", "),
+    });
+    let dp = |r: &ExperimentRun| {
+        if r.metrics.completed {
+            r.metrics.dp
+        } else {
+            f64::INFINITY
+        }
+    };
+    let fmt_dp = |r: &ExperimentRun| {
+        if r.metrics.completed {
+            format!("{:.1}%", r.metrics.dp * 100.0)
+        } else {
+            format!("not completed ({})", ending(r))
+        }
+    };
+    out.push(Finding {
+        claim: "Controller 3 + PVC has the smallest dP".into(),
+        reproduced: dp(on[2]).is_finite() && dp(on[2]) < dp(on[0]) && dp(on[2]) < dp(on[1]),
+        evidence: format!(
+            "dP C1 {}, C2 {}, C3 {}",
+            fmt_dp(on[0]),
+            fmt_dp(on[1]),
+            fmt_dp(on[2])
+        ),
+    });
+    let settles = |r: &ExperimentRun| r.gamma_spread_last_quarter.is_some_and(|v| v < 1e-2);
+    out.push(Finding {
+        claim: "gamma settles to a constant (spread < 0.01 over the last quarter of the path)"
+            .into(),
+        reproduced: on.iter().filter(|r| r.metrics.completed).count() > 0
+            && on
+                .iter()
+                .filter(|r| r.metrics.completed)
+                .all(|r| settles(r)),
+        evidence: on
+            .iter()
+            .map(|r| match (r.gamma_end, r.gamma_spread_last_quarter) {
+                (Some(g), Some(d)) => format!(
+                    "C{}: gamma_end {g:.3}, spread {d:.4}{}",
+                    r.controller,
+                    if r.metrics.completed {
+                        ""
+                    } else {
+                        " (not completed)"
+                    }
+                ),
+                _ => format!("C{}: not recorded", r.controller),
+            })
+            .collect::<Vec<_>>()
+            .join(", "),
+    });
+    out
+}
+
+/// The acceptance of the robot-limit PVC per controller.
+pub fn checks(runs: &[ExperimentRun]) -> Vec<Finding> {
+    (1..=3)
+        .map(|c| {
+            let r = find(runs, c, PvcVariant::RobotLimits);
+            let m = &r.metrics;
+            let ok = m.completed
+                && m.stopped.is_none()
+                && m.torque_violation_ticks == 0
+                && m.infeasible_ticks == 0
+                && m.rate_relaxed_ticks == 0
+                && m.velocity_relaxed_ticks == 0
+                && m.rate_clipped_ticks == 0
+                && m.plant_rate_limited_steps == 0;
+            Finding {
+                claim: format!(
+                    "Controller {c} + PVC (robot limits) completes with no stop, no torque beyond a limit, no infeasible tick and no rate clipping"
+                ),
+                reproduced: ok,
+                evidence: format!(
+                    "{}; torque violation ticks {}, infeasible {}, rate bound dropped {}, velocity bound dropped {}, clipped to the rate band {} (controller) / {} (plant)",
+                    ending(r),
+                    m.torque_violation_ticks,
+                    m.infeasible_ticks,
+                    m.rate_relaxed_ticks,
+                    m.velocity_relaxed_ticks,
+                    m.rate_clipped_ticks,
+                    m.plant_rate_limited_steps
+                ),
+            }
+        })
+        .collect()
+}
+
+fn label(r: &ExperimentRun) -> String {
+    format!("Controller {}{}", r.controller, r.pvc.suffix())
+}
+
+/// Table III in Markdown: ours, and the paper's value in parentheses for the paper's PVC rows.
+pub fn table(j: &ExperimentJson) -> String {
+    use std::fmt::Write;
+    let opt = |v: Option<f64>, d: usize| v.map_or("-".to_string(), |x| format!("{x:.d$}"));
+    let cell = |ours: f64, paper: Option<f64>, d: usize| match paper {
+        Some(p) => format!("{ours:.d$} ({p:.d$})"),
+        None => format!("{ours:.d$}"),
+    };
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Table III (simulated): T_nom = {:.4} s (Table III implies {:.3} s). Cells: ours (paper, for the paper's PVC rows).\n",
+        j.t_nom, j.t_nom_paper
+    );
+    let _ = writeln!(
+        s,
+        "| | RMSE pos [mm] | RMSE angle [rad] | e_max pos [mm] | e_max angle [rad] | T [s] | ΔP | k_γ | K_q/D_q | ended | viol. ticks | rate-clipped (ctrl/plant) | γ_end |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &j.runs {
+        let p = r.paper.as_ref();
+        let m = &r.metrics;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {}/{} | {} | {} | {}/{} | {} |",
+            label(r),
+            cell(m.rmse_pos_mm, p.map(|p| p.rmse_pos_mm), 2),
+            cell(m.rmse_angle_rad, p.map(|p| p.rmse_angle_rad), 3),
+            cell(m.emax_pos_mm, p.map(|p| p.emax_pos_mm), 2),
+            cell(m.emax_angle_rad, p.map(|p| p.emax_angle_rad), 3),
+            if m.completed {
+                cell(m.t, p.map(|p| p.t), 2)
+            } else {
+                "-".into()
+            },
+            if m.completed {
+                match p {
+                    Some(p) => format!("{:.1}% ({:.1}%)", m.dp * 100.0, p.dp * 100.0),
+                    None => format!("{:.1}%", m.dp * 100.0),
+                }
+            } else {
+                "-".into()
+            },
+            opt(r.k_gamma, 1),
+            opt(r.k_q, 0),
+            r.d_q,
+            ending(r),
+            m.torque_violation_ticks,
+            m.rate_clipped_ticks,
+            m.plant_rate_limited_steps,
+            opt(r.gamma_end, 3),
+        );
+    }
+    s
+}
+
+fn findings_text(j: &ExperimentJson) -> String {
+    use std::fmt::Write;
+    let verdict = |ok: bool| if ok { "reproduced" } else { "NOT reproduced" };
+    let mut s = String::new();
+    for (i, f) in j.findings.iter().enumerate() {
+        let _ = writeln!(s, "- {}", f.claim);
+        let _ = writeln!(
+            s,
+            "  - paper PVC: [{}] {}",
+            verdict(f.reproduced),
+            f.evidence
+        );
+        if let Some(r) = j.findings_robot_limits.get(i) {
+            let _ = writeln!(
+                s,
+                "  - PVC with the robot's limits: [{}] {}",
+                verdict(r.reproduced),
+                r.evidence
+            );
+        }
+    }
+    s
+}
+
+fn checks_text(j: &ExperimentJson) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    for c in &j.checks {
+        let _ = writeln!(
+            s,
+            "- [{}] {}: {}",
+            if c.reproduced { "pass" } else { "FAIL" },
+            c.claim,
+            c.evidence
+        );
+    }
+    s
+}
+
+/// What `tspvc experiment` prints on stdout.
+pub fn terminal(j: &ExperimentJson) -> String {
+    use std::fmt::Write;
+    let mut s = table(j);
+    s.push_str("\nFindings of the paper's experiment (§VII), checked on these numbers:\n");
+    s.push_str(&findings_text(j));
+    s.push_str("\nThe PVC with the robot's limits (ours):\n");
+    s.push_str(&checks_text(j));
+    let t = &j.timings;
+    let _ = writeln!(
+        s,
+        "\nwall time: planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s ({} threads)",
+        t.planning, t.tuning, t.runs, t.files, t.total, j.threads
+    );
+    s
+}
+
+/// `report.md` of the experiment.
+pub fn markdown(j: &ExperimentJson) -> String {
+    use std::fmt::Write;
+    let mut s = String::from("# TS-PVC: the paper's experiment in simulation\n\n");
+    let _ = writeln!(
+        s,
+        "§VII of the paper on the simulated Panda: controller model the nominal Panda with a {:.1} mm TCP, \
+         the plant's tool {:.0} mm (the measured TCP from the true kinematics), Gaz friction, noise σ = {} rad/s \
+         on the measured joint velocity, libfranka's torque-rate limiter ({} N m/s) and the safety stop on a \
+         joint velocity or position limit. The plan respects the model file's torque, velocity and \
+         acceleration limits. Parameters of Table III (α = 20; k_γ 50, 50, 5; K_q/D_q 100/20, –/40, 400/40).\n",
+        j.model_tcp * 1e3,
+        j.plant_tcp * 1e3,
+        j.plant.dq_noise_std,
+        1000
+    );
+    s.push_str(&table(j));
+    s.push_str("\n## Findings of §VII\n\n");
+    s.push_str(&findings_text(j));
+    s.push_str("\n## The PVC with the robot's limits (ours)\n\n");
+    s.push_str(&checks_text(j));
+    s.push_str("\n## Files\n\n");
+    for r in &j.runs {
+        if !r.files.is_empty() {
+            let _ = writeln!(s, "- {}: {}", label(r), r.files.join(", "));
+        }
+    }
+    s.push_str(
+        "- Figure 5: `fig5_xy.svg` (x–y, equal aspect), `fig5_xz.svg` (x–z, z stretched to show the \
+         out-of-plane error)\n",
+    );
+    s
+}
+
+/// Writes the MCAP file and the Figure 4 signals of every run, Figure 5 (the PVC paths in the x–y and
+/// x–z projections), into `out`, filling the `files` lists.
+pub fn write_files(
+    result: &mut ExperimentResult,
+    out: &std::path::Path,
+    threads: usize,
+) -> Result<(), crate::artifacts::ArtifactError> {
+    use crate::artifacts::{write_mcap, write_signals, ArtifactError};
+    use crate::plots::{path_figure_in, PathRun};
+    let err = |p: &std::path::Path, e: &dyn std::fmt::Display| ArtifactError {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    };
+    std::fs::create_dir_all(out).map_err(|e| err(out, &e))?;
+    let rel = |p: &std::path::Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
+    let limits = result.plan.model.limits;
+    let idx: Vec<usize> = (0..result.outcomes.len()).collect();
+    let outcomes = &result.outcomes;
+    let runs = &result.json.runs;
+    let written = parallel_map(&idx, threads, |&i| -> Result<Vec<String>, ArtifactError> {
+        let (o, r) = (&outcomes[i], &runs[i]);
+        let stem = format!("exp_c{}{}", r.controller, r.pvc.stem());
+        let mcap = out.join(format!("{stem}.mcap"));
+        write_mcap(&mcap, &o.records, &o.events)?;
+        let mut files = vec![rel(&mcap)];
+        let title = format!("Figure 4: {}", label(r));
+        for f in write_signals(
+            &out.join(format!("{stem}_signals")),
+            &title,
+            &o.records,
+            &limits,
+        )? {
+            files.push(rel(&f));
+        }
+        Ok(files)
+    });
+    for (i, files) in written.into_iter().enumerate() {
+        result.json.runs[i].files = files?;
+    }
+    let on_path = |o: &RunOutcome, f: &dyn Fn(&tspvc_plant_sim::run::TickRecord) -> (f64, f64)| {
+        o.records
+            .iter()
+            .filter(|r| r.command.diag.phase == Phase::Path)
+            .map(f)
+            .collect::<Vec<_>>()
+    };
+    for (name, title, axes, equal, f) in [
+        (
+            "fig5_xy",
+            "Figure 5: the PVC paths, x-y",
+            ("x (mm)", "y (mm)"),
+            true,
+            (&|r: &tspvc_plant_sim::run::TickRecord| (r.p_e.x, r.p_e.y))
+                as &dyn Fn(&tspvc_plant_sim::run::TickRecord) -> (f64, f64),
+        ),
+        (
+            "fig5_xz",
+            "Figure 5: the PVC paths, x-z (z stretched)",
+            ("x (mm)", "z (mm)"),
+            false,
+            &|r: &tspvc_plant_sim::run::TickRecord| (r.p_e.x, r.p_e.z),
+        ),
+    ] {
+        let reference: Vec<(f64, f64)> = (0..=400)
+            .map(|k| {
+                let p = result.plan.path.eval(k as f64 / 400.0).p;
+                if equal {
+                    (p.x, p.y)
+                } else {
+                    (p.x, p.z)
+                }
+            })
+            .collect();
+        let paths: Vec<PathRun> = result
+            .json
+            .runs
+            .iter()
+            .zip(&result.outcomes)
+            .filter(|(r, _)| r.pvc != PvcVariant::None)
+            .map(|(r, o)| PathRun {
+                label: label(r),
+                controller: r.controller,
+                // Ours solid, the paper's PVC dashed.
+                pvc: r.pvc == PvcVariant::RobotLimits,
+                xy: on_path(o, f),
+            })
+            .collect();
+        let base = out.join(name);
+        path_figure_in(&base, title, &reference, &paths, axes, equal)
+            .map_err(|e| err(&base, &e))?;
+    }
+    Ok(())
+}
+
+/// Writes `experiment.json` and `report.md`.
+pub fn write_reports(
+    j: &ExperimentJson,
+    out: &std::path::Path,
+) -> Result<(), crate::artifacts::ArtifactError> {
+    let err = |p: &std::path::Path, e: &dyn std::fmt::Display| crate::artifacts::ArtifactError {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    };
+    std::fs::create_dir_all(out).map_err(|e| err(out, &e))?;
+    let path = out.join("experiment.json");
+    let text = serde_json::to_string_pretty(j).map_err(|e| err(&path, &e))?;
+    std::fs::write(&path, text).map_err(|e| err(&path, &e))?;
+    let md = out.join("report.md");
+    std::fs::write(&md, markdown(j)).map_err(|e| err(&md, &e))
+}
