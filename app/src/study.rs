@@ -41,6 +41,9 @@ pub struct StudyOptions {
     /// An end-effector load the arm carries and the controller's model knows (none in the paper): added to
     /// the Panda before the scenarios' scales.
     pub payload: Option<tspvc_controller::model::PayloadDescription>,
+    /// The robot's limits (`tspvc study --robot-limits`): the plant's torque-rate limiter and safety stop
+    /// on every run, and the PVC runs with the torque-rate and velocity bounds.
+    pub robot_limits: bool,
 }
 
 impl Default for StudyOptions {
@@ -53,6 +56,7 @@ impl Default for StudyOptions {
             progress: true,
             lookahead_ticks: ControllerConfig::default().lookahead_ticks,
             payload: None,
+            robot_limits: false,
         }
     }
 }
@@ -132,6 +136,10 @@ pub struct StudyJson {
     pub payload: Option<tspvc_controller::model::PayloadDescription>,
     /// The PVC look-ahead in ticks (ours; 0 = the paper's PVC).
     pub lookahead_ticks: usize,
+    /// `--robot-limits`: the plant's rate limiter and safety stop, the PVC runs with the robot-limit bounds
+    /// (left out when false, the paper's setting).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub robot_limits: bool,
     pub threads: usize,
     pub timings: StudyTimings,
 }
@@ -165,8 +173,22 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
     let t_start = Instant::now();
     let study_controller = |c: Nullspace, pvc: bool, k: Option<f64>| ControllerConfig {
         lookahead_ticks: opts.lookahead_ticks,
+        torque_rate_bounds: pvc && opts.robot_limits,
+        velocity_bounds: pvc && opts.robot_limits,
         ..paper::controller_config(c, pvc, k)
     };
+    let study_plant = |sc: &paper::Scenario| PlantConfig {
+        mass_scale: sc.plant_mass_scale,
+        torque_rate_limit: opts.robot_limits,
+        safety_stop: opts.robot_limits,
+        ..PlantConfig::default()
+    };
+    if opts.robot_limits {
+        say(
+            opts,
+            "with the robot's limits: the plant's torque-rate limiter and safety stop on every run, the PVC runs with the torque-rate and velocity bounds",
+        );
+    }
     let nominal = Model::panda()
         .with_payload(opts.payload)
         .map_err(PlanError::from)?;
@@ -215,10 +237,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
         // The candidates of one tuning run in parallel already; tune the six problems one after another.
         for (si, c) in jobs {
             let sc = &SCENARIOS[si];
-            let plant = PlantConfig {
-                mass_scale: sc.plant_mass_scale,
-                ..PlantConfig::default()
-            };
+            let plant = study_plant(sc);
             let r = tune(
                 &plan,
                 &nominal,
@@ -273,10 +292,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
     let total = jobs.len();
     let results = parallel_map(&jobs, opts.threads, |&(si, c, pvc, mode, k, _)| {
         let sc = &SCENARIOS[si];
-        let plant = PlantConfig {
-            mass_scale: sc.plant_mass_scale,
-            ..PlantConfig::default()
-        };
+        let plant = study_plant(sc);
         let cfg = ControllerConfig {
             pvc_mode: mode,
             ..study_controller(c, pvc, Some(k))
@@ -295,7 +311,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             say(
                 opts,
                 &format!(
-                    "  [{n}/{total}] {} / {c}{}: T = {:.3} s, RMSE {:.2} mm, violations {}",
+                    "  [{n}/{total}] {} / {c}{}: T = {:.3} s, RMSE {:.2} mm, violations {}{}",
                     sc.name,
                     match (pvc, robust) {
                         (false, _) => "",
@@ -304,7 +320,11 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
                     },
                     o.metrics.t,
                     o.metrics.rmse_pos_mm,
-                    o.metrics.torque_violation_ticks
+                    o.metrics.torque_violation_ticks,
+                    o.metrics
+                        .stopped
+                        .as_ref()
+                        .map_or(String::new(), |st| format!("; {}", st.message))
                 ),
             );
         }
@@ -362,6 +382,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             k_gamma_choice: opts.k_gamma,
             payload: opts.payload,
             lookahead_ticks: opts.lookahead_ticks,
+            robot_limits: opts.robot_limits,
             threads: opts.threads,
             timings: StudyTimings {
                 planning: t_plan,

@@ -21,6 +21,10 @@ pub struct StudyArgs {
     pub lookahead: Option<usize>,
     #[command(flatten)]
     pub payload: super::plan_cmd::PayloadArgs,
+    /// The robot's limits: the plant's torque-rate limiter (libfranka 0.9) and safety stop on a joint
+    /// limit on every run, and the PVC runs with the torque-rate and velocity bounds (ours).
+    #[arg(long)]
+    pub robot_limits: bool,
     /// Skip the MCAP files and plots (study.json and report.md are still written).
     #[arg(long)]
     pub no_files: bool,
@@ -56,6 +60,7 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
         k_gamma: a.k_gamma,
         record: !a.no_files,
         progress: !a.quiet,
+        robot_limits: a.robot_limits,
         ..StudyOptions::default()
     };
     let opts = StudyOptions {
