@@ -54,6 +54,10 @@ pub enum NodeError {
     /// The benchmark could not run or read one of its children.
     #[error("bench: {0}")]
     Bench(String),
+    /// The plant's safety stop (`--safety-stop`): a joint passed its velocity or position limit and the
+    /// robot stopped, as the Panda's reflex does; the session ends.
+    #[error("safety stop: {0}")]
+    SafetyStop(String),
 }
 
 impl NodeError {

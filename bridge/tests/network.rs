@@ -721,3 +721,36 @@ fn controller_with_a_bad_fmu_path_is_a_one_line_error_with_exit_code_2() {
         "stderr:\n{err}"
     );
 }
+
+#[test]
+fn a_safety_stop_of_the_plant_is_reported_and_ends_its_session() {
+    // The paper's torque-only profile asks joint velocities far beyond the limits: the robot's reflex
+    // stops the arm, the plant reports it on status/plant and in its summary, and exits with 1.
+    let dir = scratch("safety_stop");
+    let port = 17123;
+    let mut p = plant(
+        &dir,
+        port,
+        &[
+            "--safety-stop",
+            "--torque-rate-limit",
+            "--command-timeout-ms",
+            "20000",
+        ],
+    );
+    let _c = controller(&dir, port, &["--state-timeout-ms", "3000"]);
+    let status = p.wait(LONG);
+    assert_eq!(status.code(), Some(1), "plant:\n{}", p.stderr());
+    let s = p.json();
+    assert_eq!(s["state"], "stopped", "{s}");
+    let stop = s["stopped"].as_str().expect("the stop in the summary");
+    assert!(
+        stop.contains("velocity") && stop.contains("rad/s"),
+        "{stop}"
+    );
+    assert!(s["error"].as_str().unwrap().contains("safety stop"), "{s}");
+    assert!(p.stderr().contains("stopped: joint"), "{}", p.stderr());
+    // The controller's model is not the plant's (lengths x 1.05): its first torques differ from what holds
+    // the arm by more than one tick of the rate limit, and the limiter clipped them.
+    assert!(counter(&s, "rate_limited_steps") > 0, "{s}");
+}

@@ -164,6 +164,7 @@ impl PlantCore {
         self.plant.step(tau)?;
         self.c.steps += 1;
         self.c.saturated_steps = self.plant.counters.saturated_steps;
+        self.c.rate_limited_steps = self.plant.counters.rate_limited_steps;
         self.advance_stamp();
         self.encode_state();
         Ok(())

@@ -66,6 +66,23 @@ pub struct PlantArgs {
     /// Add Gaz et al. joint friction [plant.friction].
     #[arg(long)]
     pub friction: bool,
+    /// The torque-rate limiter of libfranka 0.9: the applied torque moves at most dtau_max·dt per step
+    /// [plant.torque_rate_limit].
+    #[arg(long)]
+    pub torque_rate_limit: bool,
+    /// The safety stop on a joint velocity or position limit: the arm stops, status/plant reports it and
+    /// the node ends [plant.safety_stop].
+    #[arg(long)]
+    pub safety_stop: bool,
+    /// Gaussian noise on the published joint velocity, standard deviation (rad/s) [plant.dq_noise_std].
+    #[arg(long, value_name = "RAD_PER_S")]
+    pub dq_noise: Option<f64>,
+    /// Seed of that noise [plant.noise_seed; default 1].
+    #[arg(long)]
+    pub noise_seed: Option<u64>,
+    /// The true TCP offset along the flange z axis (m), a tool other than the model's [plant.tcp_offset].
+    #[arg(long, value_name = "M")]
+    pub tcp_offset: Option<f64>,
     #[command(flatten)]
     pub load: LoadArgs,
     /// Start configuration, seven comma-separated angles (rad); the model's ready pose when absent.
@@ -117,6 +134,8 @@ pub struct PlantCountersJson {
     pub republished: u64,
     /// Steps whose commanded torque the actuator saturated (the plant's counter).
     pub saturated_steps: u64,
+    /// Steps in which the torque-rate limiter clipped the torque (`--torque-rate-limit`).
+    pub rate_limited_steps: u64,
 }
 
 /// The plant node's status message and exit summary.
@@ -134,6 +153,9 @@ pub struct PlantStatus {
     pub rtt: LatencyStats,
     /// Set when the node stopped on an error.
     pub error: Option<String>,
+    /// The safety stop, when the robot stopped (`--safety-stop`): "joint 4 velocity 2.310 > 2.175 rad/s at
+    /// t = 0.730 s".
+    pub stopped: Option<String>,
 }
 
 /// What the zenoh callbacks hand to the loop.
@@ -185,11 +207,18 @@ impl Node {
     /// Steps with `tau` and publishes the new state.
     pub fn step(&mut self, tau: &tspvc_controller::model::Vector7) -> Result<(), NodeError> {
         self.core.step(tau)?;
-        self.publish_state()
+        self.publish_state()?;
+        if let Some(st) = self.core.plant.stopped {
+            // The robot's reflex: the arm stands still, the session ends (the caller reports it).
+            return Err(NodeError::SafetyStop(st.describe()));
+        }
+        Ok(())
     }
 
     fn state_name(&self) -> &'static str {
-        if self.safe {
+        if self.core.plant.stopped.is_some() {
+            "stopped"
+        } else if self.safe {
             "safe"
         } else if self.flowing {
             "running"
@@ -211,6 +240,7 @@ impl Node {
             counters: self.core.c.clone(),
             rtt: self.core.rtt.stats(),
             error,
+            stopped: self.core.plant.stopped.map(|st| st.describe()),
         }
     }
 
@@ -324,6 +354,31 @@ pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     }
     if a.friction {
         o.set("plant.friction", true);
+    }
+    if a.torque_rate_limit {
+        o.set("plant.torque_rate_limit", true);
+    }
+    if a.safety_stop {
+        o.set("plant.safety_stop", true);
+    }
+    if let Some(v) = a.dq_noise {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(NodeError::argument(format!(
+                "--dq-noise: must be a finite non-negative number, got {v}"
+            )));
+        }
+        o.set("plant.dq_noise_std", v);
+    }
+    if let Some(v) = a.noise_seed {
+        o.set("plant.noise_seed", v as i64);
+    }
+    if let Some(v) = a.tcp_offset {
+        if !v.is_finite() {
+            return Err(NodeError::argument(format!(
+                "--tcp-offset: must be a finite number, got {v}"
+            )));
+        }
+        o.set("plant.tcp_offset", v);
     }
     let flags = a.load.flags()?;
     if !flags.is_empty() {
@@ -466,7 +521,7 @@ fn serve(
     };
     let cfg = n.core.plant.config().clone();
     eprintln!(
-        "{NODE}: robot {}, {} mode, plant masses x {}, lengths x {}{}",
+        "{NODE}: robot {}, {} mode, plant masses x {}, lengths x {}{}{}",
         n.keys.robot,
         if mode == Mode::Lockstep {
             "lockstep"
@@ -475,6 +530,17 @@ fn serve(
         },
         cfg.mass_scale,
         cfg.length_scale,
+        [
+            (cfg.friction, ", friction"),
+            (cfg.torque_rate_limit, ", torque-rate limiter"),
+            (cfg.safety_stop, ", safety stop"),
+            (cfg.dq_noise_std > 0.0, ", velocity noise"),
+            (cfg.tcp_offset.is_some(), ", its own TCP"),
+        ]
+        .iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, t)| *t)
+        .collect::<String>(),
         if a.refuse_reset {
             ", refusing reset"
         } else if a.no_reset_service {
@@ -495,8 +561,10 @@ fn serve(
         let _ = q.undeclare().wait();
     }
     let err = res.err().map(|e| e.to_string());
-    if let Some(e) = &err {
-        eprintln!("{NODE}: stopped on an error: {e}");
+    match (&err, n.core.plant.stopped) {
+        (Some(_), Some(st)) => eprintln!("{NODE}: stopped: {}", st.describe()),
+        (Some(e), None) => eprintln!("{NODE}: stopped on an error: {e}"),
+        _ => {}
     }
     n.publish_status();
     Ok(n.status(err))
