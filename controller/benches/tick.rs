@@ -27,10 +27,18 @@ fn mid_path(
         controller,
         lookahead_ticks: lookahead_ticks.unwrap_or(d.lookahead_ticks),
         pvc_mode: mode,
-        torque_rate_bounds: robot_limits,
-        velocity_bounds: robot_limits,
         ..d
     };
+    // With the robot's limits, a second controller with the bounds on follows the same measurements in
+    // the shadow of the first (which drives the arm), so that both are benchmarked at the same state.
+    let mut shadow = robot_limits.then(|| {
+        let with_limits = ControllerConfig {
+            torque_rate_bounds: true,
+            velocity_bounds: true,
+            ..cfg.clone()
+        };
+        Controller::new(plan.clone(), with_limits).unwrap()
+    });
     let mut c = Controller::new(plan.clone(), cfg).unwrap();
     let mut data = Data::new();
     let (mut q, mut dq) = (plan.q_start(), Vector7::zeros());
@@ -40,7 +48,10 @@ fn mid_path(
     loop {
         let m = measure(truth, &q, &dq);
         if c.state().phase == Phase::Path && c.state().s >= 0.6 {
-            return (c, m);
+            return (shadow.unwrap_or(c), m);
+        }
+        if let Some(sh) = shadow.as_mut() {
+            sh.step(&m);
         }
         let mut tau = c.step(&m).tau;
         for i in 0..NJ {
@@ -61,7 +72,8 @@ fn bench(cr: &mut Criterion) {
     g.warm_up_time(std::time::Duration::from_millis(500))
         .measurement_time(std::time::Duration::from_secs(2));
     // The default (robust PVC with the observer, look-ahead 8), C3 with the paper's law, C3 without the
-    // look-ahead, and C3 with the robot's limits (torque-rate and velocity bounds, docs/controller.md).
+    // look-ahead, and C3 with the robot's limits (torque-rate and velocity bounds, docs/controller.md) at
+    // the state of c3_pvc.
     let robust = PvcMode::Robust;
     for (name, c, la, mode, limits) in [
         ("c1_pvc", Nullspace::Equilibrium, None, robust, false),
