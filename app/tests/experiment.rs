@@ -54,10 +54,8 @@ fn without_pvc_each_run_stops_on_a_joint_velocity_limit_before_the_end() {
 }
 
 #[test]
-fn the_robot_limit_pvc_completes_controllers_2_and_3_within_every_limit() {
-    // Controller 1 stops on joint 1's velocity at s ≈ 0.74 (its equilibrium nullspace motion drives the
-    // joint where s̈ has almost no authority; see docs/experiment.md): not asserted here.
-    for c in [2u8, 3] {
+fn the_robot_limit_pvc_completes_every_controller_within_every_limit() {
+    for c in [1u8, 2, 3] {
         let r = run(c, PvcVariant::RobotLimits);
         let m = &r.metrics;
         assert!(m.completed && m.stopped.is_none(), "C{c}: {:?}", m.stopped);

@@ -281,3 +281,53 @@ fn the_bounds_name_what_the_model_lacks() {
     };
     assert_eq!(bad.validate().unwrap_err().field, "velocity_margin");
 }
+
+#[test]
+fn the_nullspace_stiffness_yields_near_a_velocity_limit() {
+    // Controller 1 with the velocity bounds: with every joint below 91 % of its limit the torque map is the
+    // plain one; with a joint at 97 % or more it is the map without the stiffness term (K_q = 0).
+    let plan = plan();
+    let lim = plan.model.limits;
+    let base = ControllerConfig {
+        controller: Nullspace::Equilibrium,
+        ..ControllerConfig::default()
+    };
+    let with = ControllerConfig {
+        velocity_bounds: true,
+        ..base.clone()
+    };
+    let no_k = ControllerConfig {
+        k_q: Some(0.0),
+        ..base.clone()
+    };
+    let s = 0.4;
+    let q = plan.joint_path.eval(s).q;
+    let mut rng = Rng(7);
+    for (ratio, yielded) in [
+        (0.5, 0.0),
+        (0.9, 0.0),
+        (0.97, 1.0),
+        (0.99, 1.0),
+        (0.94, 0.5),
+    ] {
+        let mut dq = rng.v(0.3).component_mul(&lim.qd_max);
+        dq[2] = ratio * lim.qd_max[2];
+        let m = measure(&plan.model, &q, &dq);
+        let map = |cfg: &ControllerConfig| {
+            Controller::new(plan.clone(), cfg.clone())
+                .unwrap()
+                .torque_map_at(&m, s, 0.5)
+                .unwrap()
+        };
+        let (a, full, none) = (map(&with), map(&base), map(&no_k));
+        // β2 is affine in K_q: the yielded map lies `yielded` of the way from the full one to none.
+        let expect = full.beta2 + (none.beta2 - full.beta2) * yielded;
+        assert!(
+            (a.beta2 - expect).amax() < 1e-9 * full.beta2.amax().max(1.0),
+            "ratio {ratio}: beta2 {:?}, expected {:?}",
+            a.beta2,
+            expect
+        );
+        assert_eq!(a.beta1, full.beta1, "Controller 1's beta1 has no K_q term");
+    }
+}

@@ -54,10 +54,11 @@ pub struct Controller {
     dq_discrepancy: Vector7,
 }
 
-/// The cut-off (Hz) of the velocity bounds' discrepancy filter: the discrepancy comes from the kinematic
-/// error and the tracking error and varies slowly; the filter keeps the measurement noise of q̇ out of the
-/// bounds (one tick turns a velocity error e into an s̈ error e/(Δt|q̈1|)).
-pub const DISCREPANCY_FILTER_HZ: f64 = 10.0;
+/// The cut-off (Hz) of the velocity bounds' discrepancy filter. The filter keeps the measurement noise of
+/// q̇ out of the bounds (one tick turns a velocity error e into an s̈ error e/(Δt|q̈1|)); it must still follow
+/// the discrepancy a tool or the nullspace motion builds up: at 10 Hz it lagged 3 % behind on the
+/// experiment's Controller 2 and the joint passed its limit.
+pub const DISCREPANCY_FILTER_HZ: f64 = 60.0;
 
 /// With load identification on, the settle phase holds the arm at least this long (s) after its blend, and
 /// the identification fits the mean of the observer's estimates over that hold.

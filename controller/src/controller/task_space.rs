@@ -34,6 +34,15 @@ impl RefOffset {
         a: Vector3::new(0.0, 0.0, 0.0),
     };
 
+    /// The quintic blend σ(t/T) ∈ [0, 1] (1 from T on, and for T ≤ 0).
+    pub(super) fn ramp(t: f64, ramp: f64) -> f64 {
+        if ramp <= 0.0 || t >= ramp {
+            return 1.0;
+        }
+        let x = (t / ramp).max(0.0);
+        x * x * x * (10.0 - 15.0 * x + 6.0 * x * x)
+    }
+
     /// −(1 − σ(t/T)) Δ0 with the quintic blend σ: from the first measured position to p_d(0) in T.
     pub(super) fn blend(delta0: &Vector3<f64>, t: f64, ramp: f64) -> RefOffset {
         if ramp <= 0.0 || t >= ramp {
@@ -97,17 +106,34 @@ impl Controller {
         let pi1 = Vector6::new(pi1_p.x, pi1_p.y, pi1_p.z, pt.w.x, pt.w.y, pt.w.z);
         let pi2 = Vector6::new(pi2_p.x, pi2_p.y, pi2_p.z, pi2_o.x, pi2_o.y, pi2_o.z);
         // Nullspace q̈_n = Γ1 s̈ + Γ2, (24)–(26).
+        // The velocity bounds' nullspace yield (ours): the nullspace stiffness fades out while a joint
+        // nears its velocity limit, from 1 at (1 − 3m)·q̇_max to 0 at (1 − m)·q̇_max (continuous in q̇): a
+        // nullspace goal must not drive a joint through its limit, where the path speed has no authority.
+        let k_q = if c.velocity_bounds {
+            let m_ = c.velocity_margin.max(1e-3);
+            let lim = &plan.model.limits;
+            let r = (0..crate::model::NJ)
+                .map(|i| m.dq[i].abs() / lim.qd_max[i])
+                .fold(0.0, f64::max);
+            self.k_q * ((1.0 - m_ - r) / (2.0 * m_)).clamp(0.0, 1.0)
+        } else {
+            self.k_q
+        };
+        // With the torque-rate bounds the nullspace stiffness ramps in over the settle phase's blend (the
+        // quintic of the position offset): at the first tick its pull would step the torque.
+        let k_q = if c.torque_rate_bounds && self.state.phase == super::Phase::Settling {
+            k_q * RefOffset::ramp(self.state.ticks as f64 * c.dt, c.settle_ramp_time)
+        } else {
+            k_q
+        };
         let (g1, g2) = match c.controller {
-            Nullspace::Equilibrium => (
-                Vector7::zeros(),
-                -m.dq * self.d_q + (self.q0 - m.q) * self.k_q,
-            ),
+            Nullspace::Equilibrium => (Vector7::zeros(), -m.dq * self.d_q + (self.q0 - m.q) * k_q),
             Nullspace::Damping => (Vector7::zeros(), -m.dq * self.d_q),
             Nullspace::JointPath => {
                 let j = plan.joint_path.eval(s);
                 (
                     j.dq,
-                    j.ddq * (sd * sd) + (j.dq * sd - m.dq) * self.d_q + (j.q - m.q) * self.k_q,
+                    j.ddq * (sd * sd) + (j.dq * sd - m.dq) * self.d_q + (j.q - m.q) * k_q,
                 )
             }
         };
