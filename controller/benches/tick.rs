@@ -6,6 +6,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::controller::{Controller, Measurement, Phase};
+use tspvc_controller::lookahead::{sddot_cap, LookaheadInput, VelocityLimit};
 use tspvc_controller::model::*;
 use tspvc_controller::paper;
 use tspvc_controller::plan::{Plan, PlanConfig};
@@ -100,6 +101,13 @@ fn bench(cr: &mut Criterion) {
             robust,
             true,
         ),
+        (
+            "c3_pvc_no_lookahead_robot_limits",
+            Nullspace::JointPath,
+            Some(0),
+            robust,
+            true,
+        ),
     ] {
         let (ctrl, m) = mid_path(&plan, c, la, mode, limits, &truth);
         g.bench_function(name, |b| {
@@ -109,6 +117,43 @@ fn bench(cr: &mut Criterion) {
                 BatchSize::SmallInput,
             )
         });
+    }
+    // The look-ahead alone at the state of c3_pvc, without and with the velocity rows of the robot's limits
+    // (the part of their cost the whole-tick entries cannot isolate: the shadow's path state differs).
+    let (mut ctrl, m) = mid_path(&plan, Nullspace::JointPath, None, robust, false, &truth);
+    let st = *ctrl.state();
+    let map = ctrl.torque_map_at(&m, st.s, st.s_dot).unwrap();
+    let lim = plan.model.limits;
+    let iv = tspvc_controller::topp::interval_with_skip(
+        map.beta1.as_slice(),
+        map.beta2.as_slice(),
+        lim.tau_min.as_slice(),
+        lim.tau_max.as_slice(),
+        plan.sddot_scale,
+        ctrl.config().bound_skip_ratio,
+    );
+    let dq_max = lim.qd_max * 0.94;
+    for (name, velocity) in [("lookahead", false), ("lookahead_velocity_rows", true)] {
+        let inp = LookaheadInput {
+            table: &plan.torque_table,
+            s: st.s,
+            s_dot: st.s_dot,
+            dt: ctrl.config().dt,
+            beta1: map.beta1.as_ref(),
+            beta2: map.beta2.as_ref(),
+            tau_min: lim.tau_min.as_ref(),
+            tau_max: lim.tau_max.as_ref(),
+            lo: iv.lo,
+            hi: iv.hi,
+            u_scale: plan.sddot_scale,
+            skip_ratio: ctrl.config().bound_skip_ratio,
+            horizon: ctrl.config().lookahead_ticks,
+            velocity: velocity.then_some(VelocityLimit {
+                dq: m.dq.as_ref(),
+                dq_max: dq_max.as_ref(),
+            }),
+        };
+        g.bench_function(name, |b| b.iter(|| black_box(sddot_cap(black_box(&inp)))));
     }
     // The model terms of the tick alone (FK, Jacobian, J̇q̇, CRBA, n), as Pinocchio's "tick_terms" minus the
     // factorisations.

@@ -19,6 +19,10 @@
 //! enter at every point, the joint-against-joint pairs that make the MVC at every other point counted from
 //! s_H. An MVC feature narrower than about two ticks of path travel can therefore be under-predicted.
 //!
+//! With the velocity limits ([`VelocityLimit`], `velocity_bounds`), every point also bounds x by the joint
+//! velocities the joint path predicts there, x ≤ ((q̇_max − |δ|)/|q̂'(s_k)|)² per joint, δ = q̇ − q̂'(s)ṡ the
+//! discrepancy measured now (TOPP-RA's x bounds, so the cap brakes for a velocity limit ahead in time).
+//!
 //! Per point the projection is the exact Fourier–Motzkin elimination of u specialised to two-sided joint
 //! rows, with the bounds compared by cross-multiplication (one division per point). No allocation, no
 //! panic.
@@ -75,6 +79,17 @@ impl TorqueTable {
         }
         let i = grid_segment(g, s);
         (i, (s - g[i]) / (g[i + 1] - g[i]))
+    }
+
+    /// The joint path's q̂'(s) (linear interpolation, clamped to the grid; zeros without [`TorqueTable::dq`]).
+    pub fn dq_at(&self, s: f64) -> [f64; NJ] {
+        let n = self.grid.len().min(self.dq.len());
+        if n < 2 {
+            return self.dq.first().copied().unwrap_or([0.0; NJ]);
+        }
+        let (i, w) = self.locate(s);
+        let (d0, d1) = (&self.dq[i], &self.dq[(i + 1).min(n - 1)]);
+        std::array::from_fn(|k| d0[k] + w * (d1[k] - d0[k]))
     }
 
     /// The coefficients at s (linear interpolation, clamped to the grid); see [`TorqueTable::locate`].

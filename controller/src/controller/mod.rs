@@ -376,10 +376,11 @@ impl Controller {
         } else {
             Vector7::zeros()
         };
-        // The velocity bounds' estimate of the joint velocity now: the joint path's q̂'(s)ṡ plus the
-        // filtered discrepancy of the measurement from it.
+        // The velocity bounds' estimate of the joint velocity now: the joint path's q̂'(s)ṡ (q̂' interpolated
+        // in the look-ahead's table, as the look-ahead sees it) plus the filtered discrepancy of the
+        // measurement from it.
         let dq_now = if self.cfg.velocity_bounds {
-            let dq_path = self.plan.joint_path.eval(s).dq * sd;
+            let dq_path = Vector7::from(self.plan.torque_table.dq_at(s)) * sd;
             let w = 1.0 - (-2.0 * std::f64::consts::PI * DISCREPANCY_FILTER_HZ * dt).exp();
             self.dq_discrepancy += (m.dq - dq_path - self.dq_discrepancy) * w;
             dq_path + self.dq_discrepancy

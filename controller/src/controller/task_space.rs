@@ -153,8 +153,8 @@ impl Controller {
         let beta2 = jr.column(1) + b * g2 + n - self.disturbance;
         // q̈ = B̂⁻¹(τ − n̂ + d̂) = B̂⁻¹Ĵᵀr + Γ: the model's prediction, for the velocity bounds.
         let (qdd1, qdd2) = if c.velocity_bounds {
-            let mut a = jr;
-            chol_b.solve_mut(&mut a);
+            // B̂⁻¹Ĵᵀr = L⁻ᵀ(Y r): one triangular solve more.
+            let a = chol_b.l_dirty().tr_solve_lower_triangular(&(y * r))?;
             (a.column(0) + g1, a.column(1) + g2)
         } else {
             (Vector7::zeros(), Vector7::zeros())
