@@ -20,7 +20,8 @@ pub struct ArtifactError {
     pub message: String,
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> ArtifactError {
+/// The error of writing `path`.
+pub(crate) fn err(path: &Path, e: impl std::fmt::Display) -> ArtifactError {
     ArtifactError {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -83,7 +84,8 @@ pub fn write_signals(
     signals_figure(base, title, records, &lo, &hi).map_err(|e| err(base, e))
 }
 
-fn rel(out: &Path, p: &Path) -> String {
+/// `p` relative to `out` (as `files` lists name them).
+pub(crate) fn rel(out: &Path, p: &Path) -> String {
     p.strip_prefix(out).unwrap_or(p).display().to_string()
 }
 

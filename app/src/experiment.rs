@@ -127,6 +127,8 @@ pub struct ExperimentJson {
     pub plant_tcp: f64,
     /// The paper's stop without PVC (s ≈ 0.34).
     pub paper_stop_s: f64,
+    /// The model file's torque-rate limit (N m/s; the largest over the joints).
+    pub dtau_max: f64,
     pub runs: Vec<ExperimentRun>,
     /// The paper's findings of §VII decided with the paper's PVC, then with ours in its place.
     pub findings: Vec<Finding>,
@@ -368,6 +370,7 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, Expe
             model_tcp: nominal.description.tcp_offset,
             plant_tcp: paper::EXPERIMENT_TOOL_TCP,
             paper_stop_s: paper::EXPERIMENT_STOP_S,
+            dtau_max: nominal.limits.dtau_max.max(),
             runs,
             findings: findings_paper,
             findings_robot_limits: findings_ours,
@@ -601,27 +604,12 @@ pub fn table(j: &ExperimentJson) -> String {
 }
 
 fn findings_text(j: &ExperimentJson) -> String {
-    use std::fmt::Write;
-    let verdict = |ok: bool| if ok { "reproduced" } else { "NOT reproduced" };
-    let mut s = String::new();
-    for (i, f) in j.findings.iter().enumerate() {
-        let _ = writeln!(s, "- {}", f.claim);
-        let _ = writeln!(
-            s,
-            "  - paper PVC: [{}] {}",
-            verdict(f.reproduced),
-            f.evidence
-        );
-        if let Some(r) = j.findings_robot_limits.get(i) {
-            let _ = writeln!(
-                s,
-                "  - PVC with the robot's limits: [{}] {}",
-                verdict(r.reproduced),
-                r.evidence
-            );
-        }
-    }
-    s
+    crate::report::paired_findings(
+        &j.findings,
+        "paper PVC",
+        &j.findings_robot_limits,
+        "PVC with the robot's limits",
+    )
 }
 
 fn checks_text(j: &ExperimentJson) -> String {
@@ -664,13 +652,19 @@ pub fn markdown(j: &ExperimentJson) -> String {
         s,
         "§VII of the paper on the simulated Panda: controller model the nominal Panda with a {:.1} mm TCP, \
          the plant's tool {:.0} mm (the measured TCP from the true kinematics), Gaz friction, noise σ = {} rad/s \
-         on the measured joint velocity, libfranka's torque-rate limiter ({} N m/s) and the safety stop on a \
-         joint velocity or position limit. The plan respects the model file's torque, velocity and \
-         acceleration limits. Parameters of Table III (α = 20; k_γ 50, 50, 5; K_q/D_q 100/20, –/40, 400/40).\n",
+         (seed {}) on the measured joint velocity, libfranka's torque-rate limiter (the model file's \
+         `dtau_max`: {} N m/s) and the safety stop on a joint velocity or position limit. The plan respects the \
+         model file's torque, velocity and acceleration limits. α = 20, K_q/D_q of Table III (100/20, –/40, \
+         400/40), k_γ {} (the table's column).\n",
         j.model_tcp * 1e3,
         j.plant_tcp * 1e3,
         j.plant.dq_noise_std,
-        1000
+        j.plant.noise_seed,
+        j.dtau_max,
+        match j.k_gamma_choice {
+            KGammaChoice::Paper => "of Table III (50, 50, 5)",
+            KGammaChoice::Tuned => "tuned on this plant (`--k-gamma tuned`)",
+        }
     );
     s.push_str(&table(j));
     s.push_str("\n## Findings of §VII\n\n");
@@ -697,14 +691,10 @@ pub fn write_files(
     out: &std::path::Path,
     threads: usize,
 ) -> Result<(), crate::artifacts::ArtifactError> {
-    use crate::artifacts::{write_mcap, write_signals, ArtifactError};
+    use crate::artifacts::{err, rel, write_mcap, write_signals, ArtifactError};
     use crate::plots::{path_figure_in, PathRun};
-    let err = |p: &std::path::Path, e: &dyn std::fmt::Display| ArtifactError {
-        path: p.display().to_string(),
-        message: e.to_string(),
-    };
-    std::fs::create_dir_all(out).map_err(|e| err(out, &e))?;
-    let rel = |p: &std::path::Path| p.strip_prefix(out).unwrap_or(p).display().to_string();
+    std::fs::create_dir_all(out).map_err(|e| err(out, e))?;
+    let rel = |p: &std::path::Path| rel(out, p);
     let limits = result.plan.model.limits;
     let idx: Vec<usize> = (0..result.outcomes.len()).collect();
     let outcomes = &result.outcomes;
@@ -789,14 +779,11 @@ pub fn write_reports(
     j: &ExperimentJson,
     out: &std::path::Path,
 ) -> Result<(), crate::artifacts::ArtifactError> {
-    let err = |p: &std::path::Path, e: &dyn std::fmt::Display| crate::artifacts::ArtifactError {
-        path: p.display().to_string(),
-        message: e.to_string(),
-    };
-    std::fs::create_dir_all(out).map_err(|e| err(out, &e))?;
+    use crate::artifacts::err;
+    std::fs::create_dir_all(out).map_err(|e| err(out, e))?;
     let path = out.join("experiment.json");
-    let text = serde_json::to_string_pretty(j).map_err(|e| err(&path, &e))?;
-    std::fs::write(&path, text).map_err(|e| err(&path, &e))?;
+    let text = serde_json::to_string_pretty(j).map_err(|e| err(&path, e))?;
+    std::fs::write(&path, text).map_err(|e| err(&path, e))?;
     let md = out.join("report.md");
-    std::fs::write(&md, markdown(j)).map_err(|e| err(&md, &e))
+    std::fs::write(&md, markdown(j)).map_err(|e| err(&md, e))
 }

@@ -1,6 +1,6 @@
 //! The study's tables (the paper's format, our value beside the paper's) and `report.md`.
 
-use crate::study::{RunJson, ScenarioJson, StudyJson};
+use crate::study::{Finding, RunJson, ScenarioJson, StudyJson};
 use std::fmt::Write;
 
 fn opt(v: Option<f64>, digits: usize) -> String {
@@ -73,20 +73,25 @@ pub fn scenario_table(index: usize, sc: &ScenarioJson) -> String {
 
 /// The findings list, each marked reproduced or not, with the paper's PVC and with the robust one.
 pub fn findings_list(j: &StudyJson) -> String {
+    paired_findings(&j.findings, "paper PVC", &j.findings_robust, "robust PVC")
+}
+
+/// Findings decided twice (`a` and `b`, the same claims in the same order), each verdict with its label.
+pub fn paired_findings(a: &[Finding], label_a: &str, b: &[Finding], label_b: &str) -> String {
     let verdict = |ok: bool| if ok { "reproduced" } else { "NOT reproduced" };
     let mut s = String::new();
-    for (i, f) in j.findings.iter().enumerate() {
+    for (i, f) in a.iter().enumerate() {
         let _ = writeln!(s, "- {}", f.claim);
         let _ = writeln!(
             s,
-            "  - paper PVC: [{}] {}",
+            "  - {label_a}: [{}] {}",
             verdict(f.reproduced),
             f.evidence
         );
-        if let Some(r) = j.findings_robust.get(i) {
+        if let Some(r) = b.get(i) {
             let _ = writeln!(
                 s,
-                "  - robust PVC: [{}] {}",
+                "  - {label_b}: [{}] {}",
                 verdict(r.reproduced),
                 r.evidence
             );

@@ -83,11 +83,18 @@ fn the_robot_limit_pvc_completes_every_controller_within_every_limit() {
 
 #[test]
 fn the_paper_s_pvc_rows_carry_table_iii_and_the_files_are_written() {
-    for c in 1..=3 {
+    // Table III as printed: RMSE position, T and k_γ of Controllers 1-3 + PVC.
+    for (c, rmse, t, k) in [
+        (1u8, 11.88, 2.43, 50.0),
+        (2, 13.71, 2.32, 50.0),
+        (3, 12.58, 2.20, 5.0),
+    ] {
         let r = run(c, PvcVariant::Paper);
         let p = r.paper.expect("Table III row");
-        assert_eq!(p.k_gamma, r.k_gamma);
+        assert_eq!((p.rmse_pos_mm, p.t, p.k_gamma), (rmse, t, Some(k)));
+        assert_eq!(r.k_gamma, Some(k), "the run uses Table III's k_gamma");
         assert!(run(c, PvcVariant::None).paper.is_none());
+        assert!(run(c, PvcVariant::RobotLimits).paper.is_none());
     }
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("experiment");
     let _ = std::fs::remove_dir_all(&dir);
@@ -143,6 +150,14 @@ fn the_study_with_the_robot_limits_shows_what_the_ideal_robot_hides() {
             let st = r.metrics.stopped.as_ref().expect("stopped");
             assert_eq!(st.stop.kind, StopKind::Velocity);
             assert!(st.s < 0.01, "{}", st.message);
+        }
+        // With PVC and the bounds no run completes either (docs/experiment.md): they stop or creep.
+        for r in sc.runs.iter().chain(&sc.robust_runs).filter(|r| r.pvc) {
+            assert!(
+                !r.metrics.completed,
+                "C{} {:?} completed",
+                r.controller, r.pvc_mode
+            );
         }
     }
 }

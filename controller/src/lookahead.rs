@@ -81,14 +81,16 @@ impl TorqueTable {
         (i, (s - g[i]) / (g[i + 1] - g[i]))
     }
 
-    /// The joint path's q̂'(s) (linear interpolation, clamped to the grid; zeros without [`TorqueTable::dq`]).
+    /// The joint path's q̂'(s) (linear interpolation, clamped to the grid; zeros unless [`TorqueTable::dq`]
+    /// has a row per grid point).
     pub fn dq_at(&self, s: f64) -> [f64; NJ] {
-        let n = self.grid.len().min(self.dq.len());
-        if n < 2 {
-            return self.dq.first().copied().unwrap_or([0.0; NJ]);
+        let n = self.grid.len().min(self.coeffs.len());
+        if n < 2 || self.dq.len() != self.grid.len() {
+            return [0.0; NJ];
         }
+        // `locate` gives i ≤ n − 2 < dq.len() − 1.
         let (i, w) = self.locate(s);
-        let (d0, d1) = (&self.dq[i], &self.dq[(i + 1).min(n - 1)]);
+        let (d0, d1) = (&self.dq[i], &self.dq[i + 1]);
         std::array::from_fn(|k| d0[k] + w * (d1[k] - d0[k]))
     }
 

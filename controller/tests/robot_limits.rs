@@ -188,14 +188,20 @@ fn integrator_table() -> TorqueTable {
     t
 }
 
-/// Runs the integrator at full acceleration demand from (s, ṡ) = (0.3, 0.9) to s = 0.6; returns the
-/// largest |q̇_1| = q_1'(s)ṡ reached and the final ṡ.
+/// Runs the integrator at full acceleration demand from (s, ṡ) = (0.3, 0.9) to s = 0.6; returns the largest
+/// |q̇_1| = q_1'(s)ṡ reached and the final ṡ.
 fn integrator_run(horizon: usize) -> (f64, f64) {
+    integrator_run_with(horizon, 0.0, 0.9)
+}
+
+/// [`integrator_run`] from ṡ = `sd0`, with the measured joint velocity q_1'(s)ṡ + `delta` (a discrepancy the
+/// look-ahead holds constant).
+fn integrator_run_with(horizon: usize, delta: f64, sd0: f64) -> (f64, f64) {
     let t = integrator_table();
     let (tau_min, tau_max) = ([-10.0; NJ], [10.0; NJ]);
     let dq_max = [1.0; NJ];
     let dt = 1e-3;
-    let (mut s, mut sd) = (0.3, 0.9);
+    let (mut s, mut sd) = (0.3, sd0);
     let mut worst: f64 = 0.0;
     while s < 0.6 {
         let d1 = integrator_dq(s);
@@ -203,7 +209,7 @@ fn integrator_run(horizon: usize) -> (f64, f64) {
         beta1[0] = 1.0;
         let beta2 = [0.0; NJ];
         let mut dq = [0.0; NJ];
-        dq[0] = d1 * sd;
+        dq[0] = d1 * sd + delta;
         let (lo, hi) = (-10.0, 10.0);
         let inp = LookaheadInput {
             table: &t,
@@ -230,7 +236,7 @@ fn integrator_run(horizon: usize) -> (f64, f64) {
         };
         s += sd * dt + 0.5 * u * dt * dt;
         sd = (sd + u * dt).max(0.0);
-        worst = worst.max(integrator_dq(s) * sd);
+        worst = worst.max(integrator_dq(s) * sd + delta);
     }
     (worst, sd)
 }
@@ -255,6 +261,47 @@ fn the_look_ahead_brakes_a_double_integrator_in_time_for_a_velocity_limit() {
         (end_speed - 0.25).abs() < 1e-3,
         "final ṡ {end_speed}, the limit allows 0.25"
     );
+    // A measured velocity 0.2 above the path's (the arm off the joint path), from ṡ = 0.7 (|q̇_1| = 0.9): the
+    // room is 0.8, so ṡ rises to 0.8 and ends at 0.8 / 4 = 0.2.
+    let (worst, end_speed) = integrator_run_with(80, 0.2, 0.7);
+    assert!(
+        worst <= 1.0 + 1e-4,
+        "with a discrepancy |q̇_1| reached {worst}"
+    );
+    assert!(
+        (end_speed - 0.2).abs() < 1e-3,
+        "final ṡ {end_speed}, the room allows 0.2"
+    );
+}
+
+#[test]
+fn reset_restores_a_fresh_controller_with_the_robot_limits_on() {
+    // The velocity filter, the discrepancy filter, the rate reference and the counters all start again.
+    let plan = plan();
+    let cfg = ControllerConfig {
+        velocity_filter_hz: 100.0,
+        settle_max_time: 0.01,
+        ..config(Nullspace::JointPath)
+    };
+    let ms: Vec<_> = (0..300)
+        .map(|k| {
+            let (q, dq) = tspvc_controller::testing::state_near(&plan, k as f64 / 300.0, k);
+            measure(&plan.model, &q, &dq)
+        })
+        .collect();
+    let mut used = Controller::new(plan.clone(), cfg.clone()).unwrap();
+    for m in &ms {
+        used.step(m);
+    }
+    assert!(used.state().path_ticks > 0);
+    used.reset();
+    let mut fresh = Controller::new(plan.clone(), cfg).unwrap();
+    for (k, m) in ms.iter().enumerate() {
+        let (a, b) = (used.step(m), fresh.step(m));
+        assert_eq!(a.tau, b.tau, "tick {k}");
+        assert_eq!(a.diag.s_ddot, b.diag.s_ddot, "tick {k}");
+    }
+    assert_eq!(used.state(), fresh.state());
 }
 
 #[test]

@@ -10,6 +10,7 @@ use tspvc_controller::model::{
     forward_dynamics, friction_torque, gravity, rk4_increment, Data, Model, PayloadDescription,
     Vector7, NJ,
 };
+use tspvc_controller::options::UsageError;
 
 /// Settings of the plant.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -65,6 +66,51 @@ impl Default for PlantConfig {
             noise_seed: 1,
             tcp_offset: None,
         }
+    }
+}
+
+/// The robot's behaviours as a tool's flags give them (`tspvc run`, the bridge's plant node): each set one
+/// `[plant]` key as an override ([`PlantConfig::torque_rate_limit`], `safety_stop`, `dq_noise_std`,
+/// `noise_seed`, `tcp_offset`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BehaviourFlags<'a> {
+    pub torque_rate_limit: bool,
+    pub safety_stop: bool,
+    pub dq_noise: Option<f64>,
+    pub noise_seed: Option<u64>,
+    /// The true TCP offset, and the flag's name for its error.
+    pub tcp_offset: Option<(f64, &'a str)>,
+}
+
+impl BehaviourFlags<'_> {
+    /// Sets the overrides; a bad value is an error naming its flag.
+    pub fn set(&self, o: &mut tspvc_controller::setup::Overrides) -> Result<(), UsageError> {
+        if self.torque_rate_limit {
+            o.set("plant.torque_rate_limit", true);
+        }
+        if self.safety_stop {
+            o.set("plant.safety_stop", true);
+        }
+        if let Some(v) = self.dq_noise {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(UsageError(format!(
+                    "--dq-noise: must be a finite non-negative number, got {v}"
+                )));
+            }
+            o.set("plant.dq_noise_std", v);
+        }
+        if let Some(v) = self.noise_seed {
+            o.set("plant.noise_seed", v as i64);
+        }
+        if let Some((v, flag)) = self.tcp_offset {
+            if !v.is_finite() {
+                return Err(UsageError(format!(
+                    "{flag}: must be a finite number, got {v}"
+                )));
+            }
+            o.set("plant.tcp_offset", v);
+        }
+        Ok(())
     }
 }
 

@@ -177,3 +177,62 @@ fn a_longer_true_tool_moves_the_measured_tcp_along_the_flange_axis() {
     assert!((t1.p - t0.p - along).norm() < 1e-12);
     assert_eq!(t1.r, t0.r);
 }
+
+/// The experiment's plan: the circle on the nominal Panda with its velocity and acceleration limits.
+fn limited_plan(model: &Model) -> Arc<tspvc_controller::plan::Plan> {
+    use tspvc_controller::plan::{AccelerationLimits, LimitSource, Plan};
+    let cfg = PlanConfig {
+        velocity_limits: true,
+        acceleration_limits: Some(AccelerationLimits::From(LimitSource::Model)),
+        ..PlanConfig::default()
+    };
+    Arc::new(Plan::new(model.clone(), paper::circle(), cfg).unwrap())
+}
+
+#[test]
+fn with_the_rate_bounds_every_command_stays_in_the_band_of_the_last_even_when_the_band_is_too_narrow(
+) {
+    use tspvc_controller::config::ControllerConfig;
+    // A robot with a torque-rate limit of 200 N m/s (0.2 N m per tick): too narrow for the path, so the
+    // controller must drop the rate bound on some ticks (its policy) and clip its output. Every command,
+    // from the first (against the model's holding torque) through the settle phase, the path and the end,
+    // is within the band of the one before, and the plant's limiter, with the same limit, never clips.
+    let mut d = Model::panda().description.clone();
+    for j in d.joint.iter_mut() {
+        j.dtau_max = Some(200.0);
+    }
+    let model = Model::from_description(d, "<test>").unwrap();
+    let plan = limited_plan(&model);
+    let ctrl = ControllerConfig {
+        controller: Nullspace::JointPath,
+        torque_rate_bounds: true,
+        velocity_bounds: true,
+        ..ControllerConfig::default()
+    };
+    let plant = PlantConfig {
+        torque_rate_limit: true,
+        ..PlantConfig::default()
+    };
+    let o = run(&plan, &model, &ctrl, &plant, &RunLimits::default(), true).unwrap();
+    let m = &o.metrics;
+    let band = 200.0 * ctrl.dt;
+    let g0 = gravity(&model, &mut Data::new(), &plan.q_start());
+    let mut prev = g0;
+    for (k, r) in o.records.iter().enumerate() {
+        let tau = r.command.tau;
+        let step = (tau - prev).amax();
+        assert!(
+            step <= band * (1.0 + 1e-12) + 1e-12,
+            "tick {k} ({:?}): the command moved {step} N m, the band is {band}",
+            r.command.diag.phase
+        );
+        prev = tau;
+    }
+    assert!(
+        m.rate_relaxed_ticks + m.velocity_relaxed_ticks > 0 && m.rate_clipped_ticks > 0,
+        "the narrow band never made the policy act: {m:?}"
+    );
+    assert_eq!(m.plant_rate_limited_steps, 0, "{m:?}");
+    assert!(o.records.iter().any(|r| r.command.diag.rate_clipped));
+    assert_eq!(m.torque_violation_ticks, 0);
+}

@@ -18,7 +18,7 @@
 //! | `/tspvc/effort_command` | `tspvc.EffortCommand` | `timestamp`, `effort[7]` (commanded, unclipped) |
 //! | `/tspvc/tcp_desired` | `foxglove.PoseInFrame` | p_d, R_d in frame `base` |
 //! | `/tspvc/tcp_measured` | `foxglove.PoseInFrame` | p_e, R_e (true TCP) in frame `base` |
-//! | `/tspvc/diagnostics` | `tspvc.Diagnostics` | every field of the controller's `Diagnostics`; ±∞ as `null` |
+//! | `/tspvc/diagnostics` | `tspvc.Diagnostics` | the controller's `Diagnostics` but its flags `saturated`, `rate_clipped` and the law's torque; ±∞ as `null` |
 //! | `/tf` | `foxglove.FrameTransform` | `base`→`tcp_measured` and `base`→`tcp_desired`, two per tick |
 //!
 //! All tick channels use schema encoding `jsonschema` and message encoding `json`. The log and publish

@@ -12,7 +12,7 @@ use tspvc_controller::config::{InfeasiblePolicy, PvcMode};
 use tspvc_controller::controller::LoadIdentification;
 use tspvc_controller::model::PayloadDescription;
 use tspvc_controller::setup::Setup;
-use tspvc_plant_sim::plant::PlantConfig;
+use tspvc_plant_sim::plant::{BehaviourFlags, PlantConfig};
 use tspvc_plant_sim::run::{run, RunLimits};
 
 /// The setup of `tspvc run`: the library's setup with the plant's and the run's tables.
@@ -173,31 +173,14 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
             super::check_scale("--plant-length-scale", v)?,
         );
     }
-    if a.torque_rate_limit {
-        o.set("plant.torque_rate_limit", true);
+    BehaviourFlags {
+        torque_rate_limit: a.torque_rate_limit,
+        safety_stop: a.safety_stop,
+        dq_noise: a.dq_noise,
+        noise_seed: a.noise_seed,
+        tcp_offset: a.plant_tcp_offset.map(|v| (v, "--plant-tcp-offset")),
     }
-    if a.safety_stop {
-        o.set("plant.safety_stop", true);
-    }
-    if let Some(v) = a.dq_noise {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(super::usage(format!(
-                "--dq-noise: must be a finite non-negative number, got {v}"
-            )));
-        }
-        o.set("plant.dq_noise_std", v);
-    }
-    if let Some(v) = a.noise_seed {
-        o.set("plant.noise_seed", v as i64);
-    }
-    if let Some(v) = a.plant_tcp_offset {
-        if !v.is_finite() {
-            return Err(super::usage(format!(
-                "--plant-tcp-offset: must be finite, got {v}"
-            )));
-        }
-        o.set("plant.tcp_offset", v);
-    }
+    .set(&mut o)?;
     if a.friction {
         o.set("plant.friction", true);
     }

@@ -443,7 +443,15 @@ impl Controller {
                         (lo, hi) = all;
                         keep = (rate.0.max(vel.0), rate.1.min(vel.1));
                     } else if tr.0 <= tr.1 {
-                        let x = if vel.1 < tr.0 { tr.0 } else { tr.1 };
+                        // The point of the torque ∩ rate interval nearest to the velocity interval (to
+                        // the middle of its crossed ends when two joints' velocity rows conflict).
+                        let x = if vel.0 > vel.1 {
+                            (0.5 * (vel.0 + vel.1)).max(tr.0).min(tr.1)
+                        } else if vel.1 < tr.0 {
+                            tr.0
+                        } else {
+                            tr.1
+                        };
                         (lo, hi) = (x, x);
                         keep = (x, x);
                         next.velocity_relaxed_ticks += 1;
@@ -694,13 +702,16 @@ impl Controller {
             let v = self.velocity_limits();
             let a = map.qdd1 * dt;
             let b = dq + map.qdd2 * dt;
+            // Every joint s̈ moves at all enters (the planner's threshold, not `bound_skip_ratio`): one
+            // tick moves a velocity by a small fraction of its band, and the row matters only near the
+            // limit, where that fraction is all there is.
             let iv = interval_with_skip(
                 a.as_slice(),
                 b.as_slice(),
                 (-v).as_slice(),
                 v.as_slice(),
                 u_scale,
-                skip,
+                crate::topp::EPS_SKIP,
             );
             (iv.lo, iv.hi)
         } else {

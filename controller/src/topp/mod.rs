@@ -23,7 +23,7 @@ pub mod toy;
 
 pub use lp::{
     interval, interval_with_skip, project_x, u_max_at, u_min_at, u_range_at, Interval, Row,
-    XInterval,
+    XInterval, EPS_SKIP,
 };
 pub use problem::{torque_coefficients, Scheme, Stage, ToppProblem, TorqueCoefficients};
 pub use profile::{grid_segment, Profile, ProfileCursor};

@@ -33,7 +33,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tspvc_controller::model::{Model, PayloadDescription};
 use tspvc_controller::setup::{parse_joint_vector, NoTable, Overrides, Setup};
-use tspvc_plant_sim::plant::{Plant, PlantConfig};
+use tspvc_plant_sim::plant::{BehaviourFlags, Plant, PlantConfig};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Query;
@@ -355,31 +355,14 @@ pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     if a.friction {
         o.set("plant.friction", true);
     }
-    if a.torque_rate_limit {
-        o.set("plant.torque_rate_limit", true);
+    BehaviourFlags {
+        torque_rate_limit: a.torque_rate_limit,
+        safety_stop: a.safety_stop,
+        dq_noise: a.dq_noise,
+        noise_seed: a.noise_seed,
+        tcp_offset: a.tcp_offset.map(|v| (v, "--tcp-offset")),
     }
-    if a.safety_stop {
-        o.set("plant.safety_stop", true);
-    }
-    if let Some(v) = a.dq_noise {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(NodeError::argument(format!(
-                "--dq-noise: must be a finite non-negative number, got {v}"
-            )));
-        }
-        o.set("plant.dq_noise_std", v);
-    }
-    if let Some(v) = a.noise_seed {
-        o.set("plant.noise_seed", v as i64);
-    }
-    if let Some(v) = a.tcp_offset {
-        if !v.is_finite() {
-            return Err(NodeError::argument(format!(
-                "--tcp-offset: must be a finite number, got {v}"
-            )));
-        }
-        o.set("plant.tcp_offset", v);
-    }
+    .set(&mut o)?;
     let flags = a.load.flags()?;
     if !flags.is_empty() {
         let base = Model::panda()
