@@ -310,7 +310,7 @@ impl ControllerConfig {
                 return Err(ConfigError {
                     field: "torque_rate_bounds".into(),
                     message: format!(
-                        "the model gives no torque-rate limit for joint {} (dtau_max = {d}); add dtau_max to its [limits]",
+                        "the model gives no torque-rate limit for joint {} (dtau_max = {d}); add dtau_max to that [[joint]] of the model file",
                         i + 1
                     ),
                 });

@@ -10,15 +10,14 @@ pub struct ExperimentArgs {
     /// Output folder for experiment.json, report.md, the MCAP files and the figures.
     #[arg(long, default_value = "experiment-out")]
     pub out: PathBuf,
-    /// Worker threads (default: the available cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub job: super::JobArgs,
     /// k_gamma of the PVC runs: "paper" (Table III, the default) or "tuned" (the study's procedure on the
     /// experiment's plant).
     #[arg(long, default_value = "paper", value_parser = super::study_cmd::parse_choice)]
     pub k_gamma: KGammaChoice,
     /// Noise on the measured joint velocity, standard deviation (rad/s) [default 0.001].
-    #[arg(long, value_name = "RAD_PER_S")]
+    #[arg(long, value_name = "RAD_PER_S", allow_hyphen_values = true)]
     pub dq_noise: Option<f64>,
     /// Seed of that noise [default 1].
     #[arg(long)]
@@ -26,18 +25,10 @@ pub struct ExperimentArgs {
     /// Skip the MCAP files and figures (experiment.json and report.md are still written).
     #[arg(long)]
     pub no_files: bool,
-    /// No progress on stderr.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
-    let threads = a
-        .threads
-        .unwrap_or_else(tspvc_plant_sim::parallel::default_threads);
-    if threads == 0 {
-        return Err(super::usage("--threads: must be at least 1, got 0"));
-    }
+    let threads = a.job.threads()?;
     let d = ExperimentOptions::default();
     let dq_noise = a.dq_noise.unwrap_or(d.dq_noise);
     if !(dq_noise.is_finite() && dq_noise >= 0.0) {
@@ -51,11 +42,11 @@ pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
         dq_noise,
         noise_seed: a.noise_seed.unwrap_or(d.noise_seed),
         record: true,
-        progress: !a.quiet,
+        progress: !a.job.quiet,
     };
     let mut result = run_experiment(&opts)?;
     if !a.no_files {
-        if !a.quiet {
+        if !a.job.quiet {
             eprintln!("writing MCAP files and figures to {} ...", a.out.display());
         }
         let t0 = std::time::Instant::now();

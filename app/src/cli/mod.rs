@@ -89,6 +89,28 @@ impl From<UnknownScenario> for CliError {
 }
 
 /// A usage error naming the argument.
+/// The options of the long jobs (`study`, `experiment`, `robustness`): worker threads and progress.
+#[derive(clap::Args, Debug)]
+pub struct JobArgs {
+    /// Worker threads (default: the available cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl JobArgs {
+    /// The worker threads in force: the flag's (at least 1), else the available cores.
+    pub fn threads(&self) -> Result<usize, CliError> {
+        match self.threads {
+            Some(0) => Err(usage("--threads: must be at least 1, got 0")),
+            Some(n) => Ok(n),
+            None => Ok(tspvc_plant_sim::parallel::default_threads()),
+        }
+    }
+}
+
 pub fn usage(msg: impl Into<String>) -> CliError {
     CliError::Usage(UsageError(msg.into()))
 }

@@ -11,30 +11,21 @@ pub struct RobustnessArgs {
     /// Output folder for robustness.json, report.md and the heat maps.
     #[arg(long, default_value = "robustness-out")]
     pub out: PathBuf,
-    /// Worker threads (default: the available cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub job: super::JobArgs,
     /// Skip the heat maps.
     #[arg(long)]
     pub no_plots: bool,
-    /// No progress on stderr.
-    #[arg(long)]
-    pub quiet: bool,
     /// The robust PVC's load identification at the end of the settle phase (false: to see what it buys).
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
     pub identify_load: bool,
 }
 
 pub fn run(a: &RobustnessArgs) -> Result<(), super::CliError> {
-    let threads = a
-        .threads
-        .unwrap_or_else(tspvc_plant_sim::parallel::default_threads);
-    if threads == 0 {
-        return Err(super::usage("--threads: must be at least 1, got 0"));
-    }
+    let threads = a.job.threads()?;
     let opts = SweepOptions {
         threads,
-        progress: !a.quiet,
+        progress: !a.job.quiet,
         identify_load: a.identify_load,
         ..SweepOptions::default()
     };

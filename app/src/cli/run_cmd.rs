@@ -93,14 +93,14 @@ pub struct RunArgs {
     #[arg(long)]
     pub safety_stop: bool,
     /// Gaussian noise on the measured joint velocity, standard deviation (rad/s) [plant.dq_noise_std].
-    #[arg(long, value_name = "RAD_PER_S")]
+    #[arg(long, value_name = "RAD_PER_S", allow_hyphen_values = true)]
     pub dq_noise: Option<f64>,
     /// Seed of the velocity noise [plant.noise_seed; default 1].
     #[arg(long)]
     pub noise_seed: Option<u64>,
     /// The true TCP offset along the flange z axis (m), for a tool other than the model's
     /// [plant.tcp_offset].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
     pub plant_tcp_offset: Option<f64>,
     /// Add Gaz et al. joint friction to the plant [plant.friction].
     #[arg(long)]
@@ -219,6 +219,8 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
     let (ctrl, plant, limits) = (&setup.controller, &setup.plant, &setup.run);
     let nominal = setup.robot(&nominal(&setup)?)?;
     let plan = Arc::new(plan_of(&setup)?.0);
+    // What the controller's bounds need of the model, as a setup error (exit code 2) before the run.
+    ctrl.check_model(&plan.model.limits)?;
     let t0 = std::time::Instant::now();
     let o = run(&plan, &nominal, ctrl, plant, limits, !a.no_files)?;
     let elapsed = t0.elapsed().as_secs_f64();

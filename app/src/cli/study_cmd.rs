@@ -10,9 +10,8 @@ pub struct StudyArgs {
     /// Output folder for study.json, report.md, the MCAP files and the plots.
     #[arg(long, default_value = "study-out")]
     pub out: PathBuf,
-    /// Worker threads (default: the available cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub job: super::JobArgs,
     /// k_gamma of the PVC runs: "tuned" (the paper's procedure on this simulator) or "paper" (Tables I-II).
     #[arg(long, default_value = "tuned", value_parser = parse_choice)]
     pub k_gamma: KGammaChoice,
@@ -28,9 +27,6 @@ pub struct StudyArgs {
     /// Skip the MCAP files and plots (study.json and report.md are still written).
     #[arg(long)]
     pub no_files: bool,
-    /// No progress on stderr.
-    #[arg(long)]
-    pub quiet: bool,
 }
 
 pub(super) fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
@@ -42,12 +38,7 @@ pub(super) fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
 }
 
 pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
-    let threads = a
-        .threads
-        .unwrap_or_else(tspvc_plant_sim::parallel::default_threads);
-    if threads == 0 {
-        return Err(super::usage("--threads: must be at least 1, got 0"));
-    }
+    let threads = a.job.threads()?;
     let load = a.payload.flags()?;
     let payload = if load.is_empty() {
         None
@@ -59,7 +50,7 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
         payload,
         k_gamma: a.k_gamma,
         record: !a.no_files,
-        progress: !a.quiet,
+        progress: !a.job.quiet,
         robot_limits: a.robot_limits,
         ..StudyOptions::default()
     };
@@ -69,7 +60,7 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
     };
     let mut result = run_study(&opts)?;
     if !a.no_files {
-        if !a.quiet {
+        if !a.job.quiet {
             eprintln!("writing MCAP files and plots to {} ...", a.out.display());
         }
         let t0 = std::time::Instant::now();

@@ -75,13 +75,13 @@ pub struct PlantArgs {
     #[arg(long)]
     pub safety_stop: bool,
     /// Gaussian noise on the published joint velocity, standard deviation (rad/s) [plant.dq_noise_std].
-    #[arg(long, value_name = "RAD_PER_S")]
+    #[arg(long, value_name = "RAD_PER_S", allow_hyphen_values = true)]
     pub dq_noise: Option<f64>,
     /// Seed of that noise [plant.noise_seed; default 1].
     #[arg(long)]
     pub noise_seed: Option<u64>,
     /// The true TCP offset along the flange z axis (m), a tool other than the model's [plant.tcp_offset].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
     pub tcp_offset: Option<f64>,
     #[command(flatten)]
     pub load: LoadArgs,
