@@ -453,3 +453,69 @@ fn the_plant_fmu_limits_the_torque_rate_and_stops_on_a_velocity_limit() {
     assert_eq!(p2.setup(0.0, None), OK);
     assert_ne!(p2.set("noise_seed", "-1"), OK);
 }
+
+/// Controller FMU with `set` against the plant FMU with its torque-rate limiter, 1500 steps: the largest
+/// change of the controller's `tau` from one step to the next (N m), and the plant's `tau_applied` changes.
+fn largest_torque_step(set: &[(&str, &str)]) -> (f64, f64) {
+    let (f, pf) = (load(CONTROLLER), load(PLANT));
+    let c = init_controller_with(&f, "c", set);
+    let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
+    let p = pf.instantiate("p", false);
+    assert_eq!(p.setup(0.0, None), OK);
+    assert_eq!(p.set_real(&pf.vrs("q0", NJ), &q0), OK);
+    assert_eq!(p.set("torque_rate_limit", "true"), OK);
+    assert_eq!(p.enter_init(), OK);
+    assert_eq!(p.exit_init(), OK, "{:?}", p.last_error());
+    let port = ControllerPort::new(&f);
+    let (plant_out, plant_tau) = (measurement_vrs(&pf), pf.vrs("tau", NJ));
+    let mut y = vec![0.0; MEASUREMENT_LEN];
+    let (mut t, h) = (0.0, 1e-3);
+    let (mut prev, mut prev_applied): (Option<Vec<f64>>, Option<Vec<f64>>) = (None, None);
+    let (mut worst, mut worst_applied) = (0.0f64, 0.0f64);
+    for _ in 0..1500 {
+        assert_eq!(p.get_real_into(&plant_out, &mut y), OK);
+        let tau = port.tick(&c, t, h, &y);
+        if let Some(pv) = &prev {
+            worst = pv
+                .iter()
+                .zip(&tau)
+                .map(|(a, b)| (a - b).abs())
+                .fold(worst, f64::max);
+        }
+        prev = Some(tau.to_vec());
+        assert_eq!(p.set_real(&plant_tau, &tau), OK);
+        assert_eq!(p.do_step(t, h), OK, "{:?}", p.last_error());
+        let applied = p.reals("tau_applied", NJ);
+        if let Some(pa) = &prev_applied {
+            worst_applied = pa
+                .iter()
+                .zip(&applied)
+                .map(|(a, b)| (a - b).abs())
+                .fold(worst_applied, f64::max);
+        }
+        prev_applied = Some(applied);
+        t += h;
+    }
+    (worst, worst_applied)
+}
+
+#[test]
+fn the_torque_rate_bounds_parameter_keeps_every_step_of_tau_inside_the_robot_s_band() {
+    // The paper's profile makes the controller's torque jump by tens of N m within a step; with
+    // torque_rate_bounds every step of tau is within dtau_max * dt = 1 N m, and so is the plant's applied torque.
+    let (plain, plain_applied) = largest_torque_step(&[]);
+    assert!(
+        plain > 5.0,
+        "the plain controller's largest step is only {plain} N m"
+    );
+    assert!(
+        plain_applied <= 1.0 + 1e-9,
+        "the plant's limiter let {plain_applied} N m through"
+    );
+    let (bounded, _) =
+        largest_torque_step(&[("torque_rate_bounds", "true"), ("velocity_bounds", "true")]);
+    assert!(
+        bounded <= 1.0 + 1e-9,
+        "with the bounds tau moved {bounded} N m in one step"
+    );
+}

@@ -37,6 +37,8 @@ pub enum Key {
     PvcMode,
     ObserverGain,
     IdentifyLoad,
+    TorqueRateBounds,
+    VelocityBounds,
     CircleCenter(usize),
     CircleRadius,
     Config,
@@ -94,6 +96,8 @@ pub fn setup_key(key: Key) -> Option<&'static str> {
         Key::PvcMode => "controller.pvc_mode",
         Key::ObserverGain => "controller.observer_gain",
         Key::IdentifyLoad => "controller.identify_load",
+        Key::TorqueRateBounds => "controller.torque_rate_bounds",
+        Key::VelocityBounds => "controller.velocity_bounds",
         Key::ModelLengthScale => "model.length_scale",
         Key::ModelMassScale => "model.mass_scale",
         Key::TcpOffset => "model.tcp_offset",
@@ -341,6 +345,22 @@ pub fn table() -> Vec<Variable<Key>> {
         "Fit the end-effector load (and a common link-mass error) to the observer's residual at the end of \
          the settle phase and replan the profile on it (that doStep takes a few ms longer); default: on \
          whenever the observer is",
+    )
+    .boolean(
+        "torque_rate_bounds",
+        Key::TorqueRateBounds,
+        PARAMETER,
+        Some(d.torque_rate_bounds),
+        "PVC keeps every torque within dtau_max*dt of the last output and clips the output to that band \
+         (ours; the model needs dtau_max; docs/controller.md, \"The robot's limits\")",
+    )
+    .boolean(
+        "velocity_bounds",
+        Key::VelocityBounds,
+        PARAMETER,
+        Some(d.velocity_bounds),
+        "PVC keeps the joint velocities the model predicts after the step inside (1 - velocity_margin) of \
+         their limits and brakes the path for them in time (ours)",
     )
     .reals(
         "circle_center",

@@ -51,6 +51,12 @@ pub struct ControllerArgs {
     /// k_γ [controller.k_gamma]; the paper's value of the controller and scenario when absent.
     #[arg(long)]
     pub k_gamma: Option<f64>,
+    /// PVC keeps every torque within dtau_max·dt of the last command (ours) [controller.torque_rate_bounds].
+    #[arg(long)]
+    pub torque_rate_bounds: bool,
+    /// PVC keeps the predicted joint velocities inside the limits (ours) [controller.velocity_bounds].
+    #[arg(long)]
+    pub velocity_bounds: bool,
     /// The paper's scenario (1 or 2): picks the paper's k_γ where nothing sets it; the plant's masses are the
     /// plant's option.
     #[arg(long)]
@@ -143,6 +149,12 @@ impl ControllerArgs {
         if let Some(v) = self.k_gamma {
             o.set("controller.k_gamma", v);
         }
+        if self.torque_rate_bounds {
+            o.set("controller.torque_rate_bounds", true);
+        }
+        if self.velocity_bounds {
+            o.set("controller.velocity_bounds", true);
+        }
         if let Some(v) = self.model_length_scale {
             o.set("model.length_scale", positive("--model-length-scale", v)?);
         }
@@ -202,6 +214,11 @@ pub fn fmu_params(s: &Settings) -> Vec<(&'static str, ParamValue)> {
             ParamValue::Real(s.setup.model.length_scale),
         ),
         ("measured_pose", ParamValue::Boolean(cfg.measured_pose)),
+        (
+            "torque_rate_bounds",
+            ParamValue::Boolean(cfg.torque_rate_bounds),
+        ),
+        ("velocity_bounds", ParamValue::Boolean(cfg.velocity_bounds)),
         ("dt", ParamValue::Real(cfg.dt)),
     ];
     // The load of the controller's model, when the setup gives one.
