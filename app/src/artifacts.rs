@@ -97,6 +97,28 @@ pub fn run_stem(scenario_key: &str, controller: u8, pvc: bool) -> String {
     )
 }
 
+/// Writes one run's `{stem}.mcap` and its signals plot `{stem}_signals` (titled `title`) into `out`; the
+/// files written, relative to `out`.
+pub(crate) fn write_run_files(
+    out: &Path,
+    stem: &str,
+    title: &str,
+    o: &RunOutcome,
+    limits: &Limits,
+) -> Result<Vec<String>, ArtifactError> {
+    let mcap = out.join(format!("{stem}.mcap"));
+    write_mcap(&mcap, &o.records, &o.events)?;
+    let mut files = vec![rel(out, &mcap)];
+    let signals = write_signals(
+        &out.join(format!("{stem}_signals")),
+        title,
+        &o.records,
+        limits,
+    )?;
+    files.extend(signals.iter().map(|f| rel(out, f)));
+    Ok(files)
+}
+
 /// Writes the study's MCAP files and plots into `out`, filling the `files` lists of the JSON.
 pub fn write_study_files(
     result: &mut StudyResult,
@@ -122,24 +144,13 @@ pub fn write_study_files(
             let o: &RunOutcome = &outcomes[si][ri];
             let r = &json.scenarios[si].runs[ri];
             let stem = run_stem(SCENARIOS[si].key, r.controller, r.pvc);
-            let mcap = out.join(format!("{stem}.mcap"));
-            write_mcap(&mcap, &o.records, &o.events)?;
             let title = format!(
                 "{}: Controller {}{}",
                 SCENARIOS[si].name,
                 r.controller,
                 if r.pvc { " + PVC" } else { "" }
             );
-            let mut files = vec![rel(out, &mcap)];
-            for f in write_signals(
-                &out.join(format!("{stem}_signals")),
-                &title,
-                &o.records,
-                &limits,
-            )? {
-                files.push(rel(out, &f));
-            }
-            Ok(files)
+            write_run_files(out, &stem, &title, o, &limits)
         },
     );
     for (&(si, ri), files) in jobs.iter().zip(written) {

@@ -42,7 +42,7 @@ pub fn scenario_table(index: usize, sc: &ScenarioJson) -> String {
     );
     for r in sc.runs.iter().chain(&sc.robust_runs) {
         let p = r.paper.as_ref();
-        let kg = match (r.k_gamma, r.k_gamma_paper) {
+        let kg = match (r.gains.k_gamma, r.gains.k_gamma_paper) {
             (None, _) => "-".to_string(),
             (Some(k), paper) => format!("{k:.1} ({})", opt(paper, 0)),
         };
@@ -57,10 +57,10 @@ pub fn scenario_table(index: usize, sc: &ScenarioJson) -> String {
             cell(r.metrics.t, p.map(|p| p.t), 3),
             r.metrics.dp * 100.0,
             p.map_or("-".into(), |p| format!("{:.1}%", p.dp * 100.0)),
-            r.alpha,
+            r.gains.alpha,
             kg,
-            opt(r.k_q, 0),
-            r.d_q,
+            opt(r.gains.k_q, 0),
+            r.gains.d_q,
             r.metrics.torque_violation_ticks,
             r.metrics.max_torque_excess_nm,
             r.metrics.infeasible_ticks,
@@ -117,11 +117,11 @@ pub fn terminal(j: &StudyJson) -> String {
             h => format!("{h} ticks"),
         }
     );
-    let t = &j.timings;
     let _ = writeln!(
         s,
-        "wall time: planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s ({} threads)",
-        t.planning, t.tuning, t.runs, t.files, t.total, j.threads
+        "wall time: {} ({} threads)",
+        j.timings.stages(),
+        j.threads
     );
     s
 }
@@ -180,11 +180,11 @@ pub fn markdown(j: &StudyJson) -> String {
     }
     s.push_str("## Findings of the paper, checked on these numbers\n\n");
     s.push_str(&findings_list(j));
-    let t = &j.timings;
     let _ = writeln!(
         s,
-        "\nWall time: planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s on {} threads.",
-        t.planning, t.tuning, t.runs, t.files, t.total, j.threads
+        "\nWall time: {} on {} threads.",
+        j.timings.stages(),
+        j.threads
     );
     s
 }

@@ -61,17 +61,14 @@ impl Default for StudyOptions {
     }
 }
 
-/// One run of the study as written to `study.json`.
+/// The gains of one run as `study.json` and `experiment.json` write them.
 #[derive(Clone, Debug, Serialize)]
-pub struct RunJson {
-    pub controller: u8,
-    pub pvc: bool,
-    /// The PVC law ("paper" or "robust"; "paper" without PVC).
-    pub pvc_mode: PvcMode,
+pub struct RunGains {
     /// The k_γ used (null without PVC).
     pub k_gamma: Option<f64>,
     /// The tuned k_γ (null without PVC, or when no k_γ ≤ 3000 removes the violations).
     pub k_gamma_tuned: Option<f64>,
+    /// The paper's k_γ (null without PVC).
     pub k_gamma_paper: Option<f64>,
     pub alpha: f64,
     /// Null for Controller 2 (no stiffness).
@@ -79,6 +76,31 @@ pub struct RunJson {
     pub k_q: Option<f64>,
     #[serde(rename = "D_q")]
     pub d_q: f64,
+}
+
+impl RunGains {
+    /// The gains `cfg` runs with; the tuned and the paper's k_γ are written only with PVC.
+    pub fn of(cfg: &ControllerConfig, tuned: Option<f64>, paper: Option<f64>) -> Self {
+        Self {
+            k_gamma: cfg.pvc.then(|| cfg.k_gamma()),
+            k_gamma_tuned: tuned.filter(|_| cfg.pvc),
+            k_gamma_paper: paper.filter(|_| cfg.pvc),
+            alpha: cfg.alpha,
+            k_q: (cfg.controller != Nullspace::Damping).then(|| cfg.k_q()),
+            d_q: cfg.d_q(),
+        }
+    }
+}
+
+/// One run of the study as written to `study.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunJson {
+    pub controller: u8,
+    pub pvc: bool,
+    /// The PVC law ("paper" or "robust"; "paper" without PVC).
+    pub pvc_mode: PvcMode,
+    #[serde(flatten)]
+    pub gains: RunGains,
     /// The metrics, flattened into the run's object (`completed`, `T`, `dP`, `rmse_pos_mm`, ...).
     #[serde(flatten)]
     pub metrics: RunMetrics,
@@ -120,6 +142,16 @@ pub struct StudyTimings {
     pub runs: f64,
     pub files: f64,
     pub total: f64,
+}
+
+impl StudyTimings {
+    /// "planning 0.004 s, tuning 0.813 s, runs 0.085 s, files 0.226 s, total 1.128 s".
+    pub fn stages(&self) -> String {
+        format!(
+            "planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s",
+            self.planning, self.tuning, self.runs, self.files, self.total
+        )
+    }
 }
 
 /// `study.json`.
@@ -412,12 +444,7 @@ fn run_json(
         } else {
             PvcMode::Paper
         },
-        k_gamma: cfg.pvc.then(|| cfg.k_gamma()),
-        k_gamma_tuned: if cfg.pvc { tuned } else { None },
-        k_gamma_paper: cfg.pvc.then(|| SCENARIOS[scenario].k_gamma(c)),
-        alpha: cfg.alpha,
-        k_q: (c != Nullspace::Damping).then(|| cfg.k_q()),
-        d_q: cfg.d_q(),
+        gains: RunGains::of(cfg, tuned, Some(SCENARIOS[scenario].k_gamma(c))),
         metrics: m.clone(),
         paper: (cfg.pvc_mode == PvcMode::Paper || !cfg.pvc)
             .then(|| published_row(&SCENARIOS[scenario], c.number(), cfg.pvc))
@@ -488,7 +515,12 @@ pub fn findings(sc: &[ScenarioJson], choice: KGammaChoice) -> Vec<Finding> {
         )
     } else {
         both(&|s| {
-            let k = |c: u8| find(s, c, true).k_gamma_tuned.unwrap_or(f64::INFINITY);
+            let k = |c: u8| {
+                find(s, c, true)
+                    .gains
+                    .k_gamma_tuned
+                    .unwrap_or(f64::INFINITY)
+            };
             let ok = k(3) < k(1) && k(3) < k(2);
             let fmt = |v: f64| {
                 if v.is_finite() {
@@ -537,7 +569,7 @@ pub fn findings(sc: &[ScenarioJson], choice: KGammaChoice) -> Vec<Finding> {
             r.metrics.torque_violation_ticks > 0,
             format!(
                 "C1 + PVC (k_gamma {}) violation ticks {}, max excess {:.1} N m",
-                r.k_gamma.unwrap_or(f64::NAN),
+                r.gains.k_gamma.unwrap_or(f64::NAN),
                 r.metrics.torque_violation_ticks,
                 r.metrics.max_torque_excess_nm
             ),

@@ -92,7 +92,7 @@ fn the_paper_s_pvc_rows_carry_table_iii_and_the_files_are_written() {
         let r = run(c, PvcVariant::Paper);
         let p = r.paper.expect("Table III row");
         assert_eq!((p.rmse_pos_mm, p.t, p.k_gamma), (rmse, t, Some(k)));
-        assert_eq!(r.k_gamma, Some(k), "the run uses Table III's k_gamma");
+        assert_eq!(r.gains.k_gamma, Some(k), "the run uses Table III's k_gamma");
         assert!(run(c, PvcVariant::None).paper.is_none());
         assert!(run(c, PvcVariant::RobotLimits).paper.is_none());
     }

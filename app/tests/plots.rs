@@ -5,7 +5,7 @@ use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use tspvc_app::plots::*;
-use tspvc_controller::controller::{Command, Diagnostics, Phase, StepStatus};
+use tspvc_controller::controller::{Command, Diagnostics, PathState, Phase, StepStatus};
 use tspvc_controller::model::Vector7;
 use tspvc_plant_sim::run::TickRecord;
 
@@ -88,25 +88,16 @@ fn records() -> Vec<TickRecord> {
                     s: (t / 2.0).min(1.0),
                     s_dot: 0.5 + 0.1 * (5.0 * t).sin(),
                     s_ddot,
-                    gamma: 1.0,
                     s_ddot_min: smin,
                     s_ddot_max: smax,
-                    feasible: true,
                     phase,
                     s_dot_r: 0.5,
-                    s_ddot_r: 0.0,
-                    p_d: Vector3::zeros(),
-                    position_error: 0.0,
-                    angle_error: 0.0,
-                    torque_excess: 0.0,
-                    saturated: false,
-                    tau_law: Vector7::zeros(),
                     s_ddot_cap: if t > 0.5 && t < 0.7 {
                         smax - 1.0
                     } else {
                         f64::INFINITY
                     },
-                    rate_clipped: false,
+                    ..Diagnostics::of_state(&PathState::start(), 0.0)
                 },
             },
             p_e: Vector3::zeros(),

@@ -34,7 +34,7 @@ mod ticks;
 pub use diagnostics::{DiagnosticsMsg, JsonTime, Stage, Xyz, Xyzw};
 pub use error::RecorderError;
 pub use foxglove::{frame_transform_json, pose_in_frame_json, tick_schema, time_to_ns};
-pub use mcap::{ChannelId, Compression, McapRecorder, RecorderOptions, RecorderStats};
+pub use mcap::{ChannelId, Compression, McapRecorder, RecorderOptions, RecorderStats, Schema};
 pub use ticks::{
     join_tick_writer, spawn_tick_writer, spawn_tick_writer_with, TickChannels, TickRecorder,
     TickSender, TickWriterHandle, TICK_QUEUE,

@@ -9,6 +9,24 @@ use std::io::BufWriter;
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 
+/// A channel's schema: its name (e.g. `sensor_msgs/msg/JointState`), encoding (`ros2msg` with message
+/// encoding `cdr`, `jsonschema` with `json`) and data.
+#[derive(Clone, Copy, Debug)]
+pub struct Schema<'a> {
+    pub name: &'a str,
+    pub encoding: &'a str,
+    pub data: &'a [u8],
+}
+
+impl Schema<'_> {
+    /// No schema: the channel's messages describe themselves.
+    pub const NONE: Schema<'static> = Schema {
+        name: "",
+        encoding: "",
+        data: &[],
+    };
+}
+
 /// A channel registered on a [`McapRecorder`] (the MCAP channel id).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ChannelId(u16);
@@ -140,26 +158,15 @@ impl McapRecorder {
         &self.path
     }
 
-    /// Registers a channel with its schema. `schema_encoding` is e.g. `jsonschema` (with message encoding
-    /// `json`) or `ros2msg` (with `cdr`); an empty `schema_name` and `schema_encoding` register a
-    /// schemaless channel (schema id 0, e.g. self-describing JSON). Registering identical content twice
-    /// returns the same channel.
+    /// Registers a channel with its schema ([`Schema::NONE`] for a schemaless channel, schema id 0, e.g.
+    /// self-describing JSON). Registering identical content twice returns the same channel.
     pub fn add_channel(
         &mut self,
         topic: &str,
-        schema_name: &str,
-        schema_encoding: &str,
-        schema_data: &[u8],
+        schema: Schema,
         message_encoding: &str,
     ) -> Result<ChannelId, RecorderError> {
-        self.add_channel_with_metadata(
-            topic,
-            schema_name,
-            schema_encoding,
-            schema_data,
-            message_encoding,
-            &BTreeMap::new(),
-        )
+        self.add_channel_with_metadata(topic, schema, message_encoding, &BTreeMap::new())
     }
 
     /// A JSON channel with one of the project's JSON Schemas ([`crate::tick_schema`], a `SCHEMA_*` name; an
@@ -171,27 +178,28 @@ impl McapRecorder {
     ) -> Result<ChannelId, RecorderError> {
         let data =
             crate::tick_schema(schema).unwrap_or_else(|| serde_json::json!({"type": "object"}));
-        let encoding = crate::SCHEMA_ENCODING_JSONSCHEMA;
         let data = data.to_string();
-        self.add_channel(
-            topic,
-            schema,
-            encoding,
-            data.as_bytes(),
-            crate::MESSAGE_ENCODING_JSON,
-        )
+        let schema = Schema {
+            name: schema,
+            encoding: crate::SCHEMA_ENCODING_JSONSCHEMA,
+            data: data.as_bytes(),
+        };
+        self.add_channel(topic, schema, crate::MESSAGE_ENCODING_JSON)
     }
 
     /// [`McapRecorder::add_channel`] with channel metadata (e.g. ROS 2 QoS profiles).
     pub fn add_channel_with_metadata(
         &mut self,
         topic: &str,
-        schema_name: &str,
-        schema_encoding: &str,
-        schema_data: &[u8],
+        schema: Schema,
         message_encoding: &str,
         metadata: &BTreeMap<String, String>,
     ) -> Result<ChannelId, RecorderError> {
+        let Schema {
+            name: schema_name,
+            encoding: schema_encoding,
+            data: schema_data,
+        } = schema;
         let path = &self.path;
         let writer = self
             .writer

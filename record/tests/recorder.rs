@@ -406,19 +406,18 @@ fn generic_channels_ros2msg_cdr_and_schemaless_round_trip() {
     let mut rec = McapRecorder::create_with(&path, &opts).unwrap();
     let msg_def = "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n";
     let joint_states = |rec: &mut McapRecorder| {
-        rec.add_channel(
-            "/franka/joint_states",
-            "sensor_msgs/msg/JointState",
-            SCHEMA_ENCODING_ROS2MSG,
-            msg_def.as_bytes(),
-            MESSAGE_ENCODING_CDR,
-        )
-        .unwrap()
+        let schema = Schema {
+            name: "sensor_msgs/msg/JointState",
+            encoding: SCHEMA_ENCODING_ROS2MSG,
+            data: msg_def.as_bytes(),
+        };
+        rec.add_channel("/franka/joint_states", schema, MESSAGE_ENCODING_CDR)
+            .unwrap()
     };
     let cdr = joint_states(&mut rec);
     let again = joint_states(&mut rec);
     assert_eq!(cdr, again);
-    let free = rec.add_channel("/debug", "", "", &[], "json").unwrap();
+    let free = rec.add_channel("/debug", Schema::NONE, "json").unwrap();
     assert_ne!(cdr, free);
     for k in 0..10u8 {
         rec.write(
@@ -470,7 +469,7 @@ fn generic_channels_ros2msg_cdr_and_schemaless_round_trip() {
 fn a_channel_of_another_recorder_is_an_error_naming_the_file() {
     let dir = out_dir();
     let mut a = McapRecorder::create(dir.join("a.mcap")).unwrap();
-    let ch = a.add_channel("/x", "", "", &[], "json").unwrap();
+    let ch = a.add_channel("/x", Schema::NONE, "json").unwrap();
     let mut b = McapRecorder::create(dir.join("b.mcap")).unwrap();
     let e = b.write(ch, 0, 0, b"{}").unwrap_err();
     assert!(matches!(e, RecorderError::UnknownChannel { .. }), "{e:?}");

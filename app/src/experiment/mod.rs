@@ -5,7 +5,7 @@
 //! with the paper's PVC (torque bounds only) and with the PVC of the robot's limits (ours:
 //! torque-rate and velocity bounds, docs/controller.md "The robot's limits").
 
-use crate::study::{Finding, KGammaChoice};
+use crate::study::{Finding, KGammaChoice, RunGains};
 use serde::Serialize;
 use std::sync::Arc;
 use std::time::Instant;
@@ -97,14 +97,8 @@ pub struct ExperimentRun {
     pub controller: u8,
     pub pvc: PvcVariant,
     /// The k_γ used (null without PVC), the tuned one (with `--k-gamma tuned`) and Table III's.
-    pub k_gamma: Option<f64>,
-    pub k_gamma_tuned: Option<f64>,
-    pub k_gamma_paper: Option<f64>,
-    pub alpha: f64,
-    #[serde(rename = "K_q")]
-    pub k_q: Option<f64>,
-    #[serde(rename = "D_q")]
-    pub d_q: f64,
+    #[serde(flatten)]
+    pub gains: RunGains,
     #[serde(flatten)]
     pub metrics: RunMetrics,
     /// γ at the end of the path and its spread (max − min) over the last quarter of the path ticks (null
@@ -338,19 +332,11 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, Expe
         runs.push(ExperimentRun {
             controller: c.number(),
             pvc: v,
-            k_gamma: cfg.pvc.then(|| cfg.k_gamma()),
-            k_gamma_tuned: if cfg.pvc {
-                tuned[c.number() as usize - 1][vi]
-            } else {
-                None
-            },
-            k_gamma_paper: cfg
-                .pvc
-                .then(|| experiment_row(c.number()).and_then(|r| r.k_gamma))
-                .flatten(),
-            alpha: cfg.alpha,
-            k_q: (c != Nullspace::Damping).then(|| cfg.k_q()),
-            d_q: cfg.d_q(),
+            gains: RunGains::of(
+                &cfg,
+                tuned[c.number() as usize - 1][vi],
+                experiment_row(c.number()).and_then(|r| r.k_gamma),
+            ),
             metrics: o.metrics.clone(),
             gamma_end: if cfg.pvc { gamma_end } else { None },
             gamma_spread_last_quarter: if cfg.pvc { spread } else { None },

@@ -54,9 +54,9 @@ pub fn table(j: &ExperimentJson) -> String {
             } else {
                 "-".into()
             },
-            opt(r.k_gamma, 1),
-            opt(r.k_q, 0),
-            r.d_q,
+            opt(r.gains.k_gamma, 1),
+            opt(r.gains.k_q, 0),
+            r.gains.d_q,
             ending(r),
             m.torque_violation_ticks,
             m.rate_clipped_ticks,
@@ -99,11 +99,11 @@ pub fn terminal(j: &ExperimentJson) -> String {
     s.push_str(&findings_text(j));
     s.push_str("\nThe PVC with the robot's limits (ours):\n");
     s.push_str(&checks_text(j));
-    let t = &j.timings;
     let _ = writeln!(
         s,
-        "\nwall time: planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s ({} threads)",
-        t.planning, t.tuning, t.runs, t.files, t.total, j.threads
+        "\nwall time: {} ({} threads)",
+        j.timings.stages(),
+        j.threads
     );
     s
 }
@@ -155,10 +155,9 @@ pub fn write_files(
     out: &std::path::Path,
     threads: usize,
 ) -> Result<(), crate::artifacts::ArtifactError> {
-    use crate::artifacts::{err, rel, write_mcap, write_signals, ArtifactError};
+    use crate::artifacts::{err, write_run_files, ArtifactError};
     use crate::plots::{path_figure_in, PathRun};
     std::fs::create_dir_all(out).map_err(|e| err(out, e))?;
-    let rel = |p: &std::path::Path| rel(out, p);
     let limits = result.plan.model.limits;
     let idx: Vec<usize> = (0..result.outcomes.len()).collect();
     let outcomes = &result.outcomes;
@@ -166,19 +165,7 @@ pub fn write_files(
     let written = parallel_map(&idx, threads, |&i| -> Result<Vec<String>, ArtifactError> {
         let (o, r) = (&outcomes[i], &runs[i]);
         let stem = format!("exp_c{}{}", r.controller, r.pvc.stem());
-        let mcap = out.join(format!("{stem}.mcap"));
-        write_mcap(&mcap, &o.records, &o.events)?;
-        let mut files = vec![rel(&mcap)];
-        let title = format!("Figure 4: {}", label(r));
-        for f in write_signals(
-            &out.join(format!("{stem}_signals")),
-            &title,
-            &o.records,
-            &limits,
-        )? {
-            files.push(rel(&f));
-        }
-        Ok(files)
+        write_run_files(out, &stem, &format!("Figure 4: {}", label(r)), o, &limits)
     });
     for (i, files) in written.into_iter().enumerate() {
         result.json.runs[i].files = files?;

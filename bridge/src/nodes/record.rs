@@ -35,7 +35,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tspvc_record::{
     frame_transform_json, pose_in_frame_json, ChannelId, Compression, DiagnosticsMsg, McapRecorder,
-    RecorderError, RecorderOptions, RecorderStats, FRAME_BASE, FRAME_TCP_DESIRED,
+    RecorderError, RecorderOptions, RecorderStats, Schema, FRAME_BASE, FRAME_TCP_DESIRED,
     FRAME_TCP_MEASURED, MESSAGE_ENCODING_CDR, MESSAGE_ENCODING_JSON, SCHEMA_DIAGNOSTICS,
     SCHEMA_ENCODING_ROS2MSG, SCHEMA_FRAME_TRANSFORM, SCHEMA_POSE_IN_FRAME, TOPIC_TF,
 };
@@ -117,20 +117,18 @@ impl Channels {
             let def = ros2msg_definition(ty).unwrap_or_default();
             let mut meta = BTreeMap::new();
             meta.insert("zenoh_key_expr".to_owned(), key.to_owned());
-            rec.add_channel_with_metadata(
-                &topic,
-                ty,
-                SCHEMA_ENCODING_ROS2MSG,
-                def.as_bytes(),
-                MESSAGE_ENCODING_CDR,
-                &meta,
-            )
+            let schema = Schema {
+                name: ty,
+                encoding: SCHEMA_ENCODING_ROS2MSG,
+                data: def.as_bytes(),
+            };
+            rec.add_channel_with_metadata(&topic, schema, MESSAGE_ENCODING_CDR, &meta)
         } else if leaf == "diagnostics" {
             rec.add_json_channel(&topic, SCHEMA_DIAGNOSTICS)
         } else if encoding.starts_with("application/json") {
-            rec.add_channel(&topic, "", "", &[], MESSAGE_ENCODING_JSON)
+            rec.add_channel(&topic, Schema::NONE, MESSAGE_ENCODING_JSON)
         } else {
-            rec.add_channel(&topic, "", "", &[], encoding)
+            rec.add_channel(&topic, Schema::NONE, encoding)
         };
         let id = r?;
         self.by_topic.insert(topic, id);
