@@ -4,6 +4,7 @@
 pub mod artifacts;
 pub mod cli;
 pub mod experiment;
+pub mod job;
 pub mod plots;
 pub mod report;
 pub mod robustness;

@@ -201,8 +201,7 @@ pub struct SweepJson {
 /// Options of the sweep.
 #[derive(Clone, Debug)]
 pub struct SweepOptions {
-    pub threads: usize,
-    pub progress: bool,
+    pub job: crate::job::Job,
     pub plan: PlanConfig,
     /// The robust PVC's load identification (`ControllerConfig::identify_load`); on by default.
     pub identify_load: bool,
@@ -211,8 +210,7 @@ pub struct SweepOptions {
 impl Default for SweepOptions {
     fn default() -> Self {
         SweepOptions {
-            threads: tspvc_plant_sim::parallel::default_threads(),
-            progress: true,
+            job: crate::job::Job::default(),
             plan: PlanConfig::default(),
             identify_load: true,
         }
@@ -277,7 +275,7 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
             }
         }
     }
-    let plans = parallel_map(&keys, opts.threads, |(li, load)| {
+    let plans = parallel_map(&keys, opts.job.threads, |(li, load)| {
         let err = |source: PlanError| SweepError::Plan {
             length_scale: LENGTH_SCALES[*li],
             load: load.label(),
@@ -320,16 +318,16 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
         }
     }
     let total = jobs.len();
-    if opts.progress {
+    if opts.job.progress {
         eprintln!(
             "robustness sweep: {} plans, {total} closed-loop runs on {} threads ...",
             keys.len(),
-            opts.threads
+            opts.job.threads
         );
     }
     let done = AtomicUsize::new(0);
     let step = (total / 10).max(1);
-    let rows = parallel_map(&jobs, opts.threads, |j| {
+    let rows = parallel_map(&jobs, opts.job.threads, |j| {
         let plan = &by_key[&plan_key(j.length, &j.load)];
         let k_gamma = j.kg.value(j.controller);
         let cfg = ControllerConfig {
@@ -345,7 +343,7 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
         };
         let r = run(plan, &nominal, &cfg, &plant, &RunLimits::default(), false);
         let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-        if opts.progress && (n % step == 0 || n == total) {
+        if opts.job.progress && (n % step == 0 || n == total) {
             eprintln!("  {n}/{total} runs");
         }
         let o = r.map_err(|source| SweepError::Run {
@@ -392,7 +390,7 @@ pub fn run_sweep(opts: &SweepOptions) -> Result<SweepJson, SweepError> {
         summary: summarise(&rows),
         identify_load: opts.identify_load,
         rows,
-        threads: opts.threads,
+        threads: opts.job.threads,
         wall_time: t0.elapsed().as_secs_f64(),
     })
 }

@@ -2,6 +2,7 @@
 //! the metrics of Tables I and II beside the published ones, and the paper's findings checked against the
 //! computed numbers.
 
+use crate::job::Job;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
@@ -12,7 +13,7 @@ use tspvc_controller::plan::{Plan, PlanConfig, PlanError};
 use tspvc_plant_sim::parallel::parallel_map;
 use tspvc_plant_sim::plant::PlantConfig;
 use tspvc_plant_sim::run::{run, RunError, RunLimits, RunMetrics, RunOutcome};
-use tspvc_plant_sim::tune::{tune, TuneResult};
+use tspvc_plant_sim::tune::TuneResult;
 
 /// Which k_γ the PVC runs use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -29,13 +30,11 @@ pub enum KGammaChoice {
 /// Options of the study.
 #[derive(Clone, Debug)]
 pub struct StudyOptions {
-    pub threads: usize,
+    pub job: Job,
     pub k_gamma: KGammaChoice,
     pub plan: PlanConfig,
     /// Keep every tick of every run (for MCAP files and plots).
     pub record: bool,
-    /// Print progress on stderr.
-    pub progress: bool,
     /// The PVC look-ahead of every PVC run and of the tuning (ours; 0: the paper's PVC).
     pub lookahead_ticks: usize,
     /// An end-effector load the arm carries and the controller's model knows (none in the paper): added to
@@ -49,11 +48,10 @@ pub struct StudyOptions {
 impl Default for StudyOptions {
     fn default() -> Self {
         StudyOptions {
-            threads: tspvc_plant_sim::parallel::default_threads(),
+            job: Job::default(),
             k_gamma: KGammaChoice::Tuned,
             plan: PlanConfig::default(),
             record: true,
-            progress: true,
             lookahead_ticks: ControllerConfig::default().lookahead_ticks,
             payload: None,
             robot_limits: false,
@@ -194,12 +192,6 @@ pub struct StudyResult {
     pub outcomes: Vec<Vec<RunOutcome>>,
 }
 
-fn say(opts: &StudyOptions, msg: &str) {
-    if opts.progress {
-        eprintln!("{msg}");
-    }
-}
-
 /// Plans the paper's circle on the +5 % model and runs the whole study.
 pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
     let t_start = Instant::now();
@@ -216,53 +208,42 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
         ..PlantConfig::default()
     };
     if opts.robot_limits {
-        say(
-            opts,
-            "with the robot's limits: the plant's torque-rate limiter and safety stop on every run, the PVC runs with the torque-rate and velocity bounds",
+        opts.job.say("with the robot's limits: the plant's torque-rate limiter and safety stop on every run, the PVC runs with the torque-rate and velocity bounds",
         );
     }
     let nominal = Model::panda()
         .with_payload(opts.payload)
         .map_err(PlanError::from)?;
     if let Some(p) = &opts.payload {
-        say(
-            opts,
-            &format!(
+        opts.job.say(&format!(
                 "with an end-effector load of {} kg at ({}, {}, {}) m (flange frame), in the model and on the plant",
                 p.mass, p.com[0], p.com[1], p.com[2]
             ),
         );
     }
-    say(
-        opts,
-        "planning the paper's circle on the controller model (lengths x 1.05) ...",
-    );
+    opts.job
+        .say("planning the paper's circle on the controller model (lengths x 1.05) ...");
     let model = paper::controller_model(&nominal).map_err(PlanError::from)?;
     let (plan, timings) = crate::timing::timed_plan(|done| {
         Plan::new_observed(model, paper::circle(), opts.plan.clone(), done)
     });
     let plan = Arc::new(plan?);
     let t_plan = t_start.elapsed().as_secs_f64();
-    say(
-        opts,
-        &format!(
-            "  T_nom = {:.4} s (paper {} s); IK {:.2} ms, coefficients {:.2} ms, TOPP {:.2} ms",
-            plan.t_nom(),
-            paper::T_NOM,
-            timings.ik * 1e3,
-            timings.coefficients * 1e3,
-            timings.topp * 1e3
-        ),
-    );
+    opts.job.say(&format!(
+        "  T_nom = {:.4} s (paper {} s); IK {:.2} ms, coefficients {:.2} ms, TOPP {:.2} ms",
+        plan.t_nom(),
+        paper::T_NOM,
+        timings.ik * 1e3,
+        timings.coefficients * 1e3,
+        timings.topp * 1e3
+    ));
 
     // Tuning of k_γ per scenario and controller (PVC runs).
     let t_tune0 = Instant::now();
     let mut tuned: Vec<[Option<TuneResult>; 3]> = vec![[None, None, None], [None, None, None]];
     if opts.k_gamma == KGammaChoice::Tuned {
-        say(
-            opts,
-            "tuning k_gamma (smallest value in [0, 3000] without torque violations) ...",
-        );
+        opts.job
+            .say("tuning k_gamma (smallest value in [0, 3000] without torque violations) ...");
         let jobs: Vec<(usize, Nullspace)> = (0..SCENARIOS.len())
             .flat_map(|s| Nullspace::ALL.into_iter().map(move |c| (s, c)))
             .collect();
@@ -270,23 +251,15 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
         for (si, c) in jobs {
             let sc = &SCENARIOS[si];
             let plant = study_plant(sc);
-            let r = tune(
-                &plan,
-                &nominal,
+            let r = opts.job.tune(
+                (&plan, &nominal),
                 &study_controller(c, true, None),
                 &plant,
-                opts.threads,
-            )?;
-            say(
-                opts,
-                &format!(
-                    "  {} / {c}: k_gamma = {} (paper {})",
-                    sc.name,
-                    r.k_gamma
-                        .map_or("none <= 3000".into(), |k| format!("{k:.1}")),
-                    SCENARIOS[si].k_gamma(c)
+                (
+                    &format!("{} / {c}", sc.name),
+                    &format!(" (paper {})", sc.k_gamma(c)),
                 ),
-            );
+            )?;
             tuned[si][c.number() as usize - 1] = Some(r);
         }
     }
@@ -312,17 +285,14 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             }
         }
     }
-    say(
-        opts,
-        &format!(
-            "running {} closed-loop runs on {} threads ...",
-            jobs.len(),
-            opts.threads
-        ),
-    );
+    opts.job.say(&format!(
+        "running {} closed-loop runs on {} threads ...",
+        jobs.len(),
+        opts.job.threads
+    ));
     let done = std::sync::atomic::AtomicUsize::new(0);
     let total = jobs.len();
-    let results = parallel_map(&jobs, opts.threads, |&(si, c, pvc, mode, k, _)| {
+    let results = parallel_map(&jobs, opts.job.threads, |&(si, c, pvc, mode, k, _)| {
         let sc = &SCENARIOS[si];
         let plant = study_plant(sc);
         let cfg = ControllerConfig {
@@ -340,25 +310,22 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
         );
         let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
         if let Ok(o) = &r {
-            say(
-                opts,
-                &format!(
-                    "  [{n}/{total}] {} / {c}{}: T = {:.3} s, RMSE {:.2} mm, violations {}{}",
-                    sc.name,
-                    match (pvc, robust) {
-                        (false, _) => "",
-                        (true, false) => " + PVC",
-                        (true, true) => " + robust PVC",
-                    },
-                    o.metrics.t,
-                    o.metrics.rmse_pos_mm,
-                    o.metrics.torque_violation_ticks,
-                    o.metrics
-                        .stopped
-                        .as_ref()
-                        .map_or(String::new(), |st| format!("; {}", st.message))
-                ),
-            );
+            opts.job.say(&format!(
+                "  [{n}/{total}] {} / {c}{}: T = {:.3} s, RMSE {:.2} mm, violations {}{}",
+                sc.name,
+                match (pvc, robust) {
+                    (false, _) => "",
+                    (true, false) => " + PVC",
+                    (true, true) => " + robust PVC",
+                },
+                o.metrics.t,
+                o.metrics.rmse_pos_mm,
+                o.metrics.torque_violation_ticks,
+                o.metrics
+                    .stopped
+                    .as_ref()
+                    .map_or(String::new(), |st| format!("; {}", st.message))
+            ));
         }
         r
     });
@@ -415,7 +382,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             payload: opts.payload,
             lookahead_ticks: opts.lookahead_ticks,
             robot_limits: opts.robot_limits,
-            threads: opts.threads,
+            threads: opts.job.threads,
             timings: StudyTimings {
                 planning: t_plan,
                 tuning: t_tune,

@@ -9,7 +9,7 @@ fn experiment() -> &'static ExperimentResult {
     static E: OnceLock<ExperimentResult> = OnceLock::new();
     E.get_or_init(|| {
         let opts = ExperimentOptions {
-            progress: false,
+            job: tspvc_app::job::Job::quiet(),
             ..ExperimentOptions::default()
         };
         run_experiment(&opts).expect("the experiment runs")
@@ -100,7 +100,7 @@ fn the_paper_s_pvc_rows_carry_table_iii_and_the_files_are_written() {
     let _ = std::fs::remove_dir_all(&dir);
     // A run of its own: writing fills the `files` lists.
     let mut result = run_experiment(&ExperimentOptions {
-        progress: false,
+        job: tspvc_app::job::Job::quiet(),
         ..ExperimentOptions::default()
     })
     .unwrap();
@@ -134,7 +134,7 @@ fn the_study_with_the_robot_limits_shows_what_the_ideal_robot_hides() {
     use tspvc_app::study::{run_study, StudyOptions};
     let j = run_study(&StudyOptions {
         record: false,
-        progress: false,
+        job: tspvc_app::job::Job::quiet(),
         robot_limits: true,
         ..StudyOptions::default()
     })

@@ -8,7 +8,7 @@ fn study() -> &'static StudyJson {
     S.get_or_init(|| {
         let opts = StudyOptions {
             record: false,
-            progress: false,
+            job: tspvc_app::job::Job::quiet(),
             ..StudyOptions::default()
         };
         run_study(&opts).expect("the study runs").json

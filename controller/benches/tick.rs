@@ -6,7 +6,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::controller::{Controller, Measurement, Phase};
-use tspvc_controller::lookahead::{sddot_cap, LookaheadInput, VelocityLimit};
+use tspvc_controller::lookahead::{sddot_cap, VelocityLimit};
 use tspvc_controller::model::*;
 use tspvc_controller::paper;
 use tspvc_controller::plan::{Plan, PlanConfig};
@@ -132,27 +132,15 @@ fn bench(cr: &mut Criterion) {
         plan.sddot_scale,
         ctrl.config().bound_skip_ratio,
     );
-    let dq_max = lim.qd_max * 0.94;
     for (name, velocity) in [("lookahead", false), ("lookahead_velocity_rows", true)] {
-        let inp = LookaheadInput {
-            table: &plan.torque_table,
-            s: st.s,
-            s_dot: st.s_dot,
-            dt: ctrl.config().dt,
-            beta1: map.beta1.as_ref(),
-            beta2: map.beta2.as_ref(),
-            tau_min: lim.tau_min.as_ref(),
-            tau_max: lim.tau_max.as_ref(),
-            lo: iv.lo,
-            hi: iv.hi,
-            u_scale: plan.sddot_scale,
-            skip_ratio: ctrl.config().bound_skip_ratio,
-            horizon: ctrl.config().lookahead_ticks,
-            velocity: velocity.then_some(VelocityLimit {
+        let mut inp = ctrl.lookahead_input(&map, (st.s, st.s_dot), (iv.lo, iv.hi), &m.dq);
+        if velocity {
+            let dq_max = lim.qd_max * (1.0 - 2.0 * ctrl.config().velocity_margin);
+            inp.velocity = Some(VelocityLimit {
                 dq: m.dq.as_ref(),
-                dq_max: dq_max.as_ref(),
-            }),
-        };
+                dq_max: dq_max.into(),
+            });
+        }
         g.bench_function(name, |b| b.iter(|| black_box(sddot_cap(black_box(&inp)))));
     }
     // The model terms of the tick alone (FK, Jacobian, J̇q̇, CRBA, n), as Pinocchio's "tick_terms" minus the

@@ -109,18 +109,41 @@ impl TorqueTable {
     }
 }
 
+/// The torque rows of one tick: τ = β1 s̈ + β2 must stay within [τ_min, τ_max].
+#[derive(Clone, Copy, Debug)]
+pub struct TorqueRows<'a> {
+    pub beta1: &'a [f64; NJ],
+    pub beta2: &'a [f64; NJ],
+    pub tau_min: &'a [f64; NJ],
+    pub tau_max: &'a [f64; NJ],
+}
+
+impl<'a> TorqueRows<'a> {
+    pub fn new(
+        beta1: &'a [f64; NJ],
+        beta2: &'a [f64; NJ],
+        tau_min: &'a [f64; NJ],
+        tau_max: &'a [f64; NJ],
+    ) -> Self {
+        TorqueRows {
+            beta1,
+            beta2,
+            tau_min,
+            tau_max,
+        }
+    }
+}
+
 /// The inputs of one look-ahead.
+#[derive(Clone, Copy, Debug)]
 pub struct LookaheadInput<'a> {
     pub table: &'a TorqueTable,
     /// Current s, ṡ and Δt.
     pub s: f64,
     pub s_dot: f64,
     pub dt: f64,
-    /// The current torque map τ = β1 s̈ + β2.
-    pub beta1: &'a [f64; NJ],
-    pub beta2: &'a [f64; NJ],
-    pub tau_min: &'a [f64; NJ],
-    pub tau_max: &'a [f64; NJ],
+    /// The current torque map and limits.
+    pub rows: TorqueRows<'a>,
     /// The bounds of the current tick, s̈_min ≤ s̈_max.
     pub lo: f64,
     pub hi: f64,
@@ -136,13 +159,42 @@ pub struct LookaheadInput<'a> {
     pub velocity: Option<VelocityLimit<'a>>,
 }
 
+impl<'a> LookaheadInput<'a> {
+    /// The look-ahead at `(s, ṡ, Δt)` from the tick's torque rows and their bounds `[lo, hi]` on s̈, with the
+    /// defaults of [`crate::config::ControllerConfig`] (skip ratio, horizon) and no velocity rows; set the
+    /// fields for others.
+    pub fn new(
+        table: &'a TorqueTable,
+        (s, s_dot, dt): (f64, f64, f64),
+        rows: TorqueRows<'a>,
+        (lo, hi): (f64, f64),
+        u_scale: f64,
+    ) -> Self {
+        let defaults = crate::config::ControllerConfig::default();
+        LookaheadInput {
+            table,
+            s,
+            s_dot,
+            dt,
+            rows,
+            lo,
+            hi,
+            u_scale,
+            skip_ratio: defaults.bound_skip_ratio,
+            horizon: defaults.lookahead_ticks,
+            velocity: None,
+        }
+    }
+}
+
 /// The velocity rows of the look-ahead: |q'(s_k) ṡ + δ| ≤ q̇_max at every point, with δ = q̇ − q'(s)ṡ the
 /// discrepancy measured now (held constant, as the torque map's), a bound x ≤ ((q̇_max − |δ|)/|q'(s_k)|)².
+#[derive(Clone, Copy, Debug)]
 pub struct VelocityLimit<'a> {
     /// The measured joint velocity.
     pub dq: &'a [f64; NJ],
     /// The limits in force (the margin already taken off).
-    pub dq_max: &'a [f64; NJ],
+    pub dq_max: [f64; NJ],
 }
 
 /// A row `α u + β x ≤ h` of a predicted stage.
@@ -223,8 +275,8 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
     let mut d2 = [0.0; NJ];
     let mut used = 0;
     for k in 0..NJ {
-        let (b1, b2) = (inp.beta1[k], inp.beta2[k]);
-        let range = inp.tau_max[k] - inp.tau_min[k];
+        let (b1, b2) = (inp.rows.beta1[k], inp.rows.beta2[k]);
+        let range = inp.rows.tau_max[k] - inp.rows.tau_min[k];
         if !(b1.is_finite()
             && b2.is_finite()
             && range.is_finite()
@@ -233,9 +285,15 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
             continue;
         }
         let (l, h) = if b1 > 0.0 {
-            ((inp.tau_min[k] - b2) / b1, (inp.tau_max[k] - b2) / b1)
+            (
+                (inp.rows.tau_min[k] - b2) / b1,
+                (inp.rows.tau_max[k] - b2) / b1,
+            )
         } else {
-            ((inp.tau_max[k] - b2) / b1, (inp.tau_min[k] - b2) / b1)
+            (
+                (inp.rows.tau_max[k] - b2) / b1,
+                (inp.rows.tau_min[k] - b2) / b1,
+            )
         };
         if !(l >= inp.lo - inp.u_scale || h <= inp.hi + inp.u_scale) {
             continue;
@@ -287,12 +345,12 @@ pub fn sddot_cap(inp: &LookaheadInput) -> Option<f64> {
             let up = Row {
                 alpha,
                 beta,
-                h: inp.tau_max[k] - off,
+                h: inp.rows.tau_max[k] - off,
             };
             let down = Row {
                 alpha: -alpha,
                 beta: -beta,
-                h: off - inp.tau_min[k],
+                h: off - inp.rows.tau_min[k],
             };
             (pos[j], neg[j]) = if alpha > 0.0 { (up, down) } else { (down, up) };
         }

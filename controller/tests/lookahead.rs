@@ -1,7 +1,7 @@
 //! The PVC look-ahead (`tspvc_controller::lookahead`): the table lookup, the specialised projection against the
 //! general one of the TOPP solver, and a closed loop that meets a dip of the maximum-velocity curve.
 
-use tspvc_controller::lookahead::{sddot_cap, LookaheadInput, TorqueTable};
+use tspvc_controller::lookahead::{sddot_cap, LookaheadInput, TorqueRows, TorqueTable};
 use tspvc_controller::model::NJ;
 use tspvc_controller::topp::{interval, project_x, Row, ToppProblem};
 
@@ -79,21 +79,10 @@ fn the_cap_equals_the_general_fourier_motzkin_projection_of_the_predicted_stages
         if iv.lo > iv.hi {
             continue;
         }
+        let rows = TorqueRows::new(&beta1, &beta2, &tau_min, &TAU_MAX);
         let inp = LookaheadInput {
-            table: &t,
-            s,
-            s_dot: sd,
-            dt,
-            beta1: &beta1,
-            beta2: &beta2,
-            tau_min: &tau_min,
-            tau_max: &TAU_MAX,
-            lo: iv.lo,
-            hi: iv.hi,
-            u_scale,
-            skip_ratio: 1e-2,
             horizon,
-            velocity: None,
+            ..LookaheadInput::new(&t, (s, sd, dt), rows, (iv.lo, iv.hi), u_scale)
         };
         let cap = sddot_cap(&inp);
         // The reference: at s + Δ, s + 2Δ, …, s + HΔ (Δ = ṡΔt) the next set x + 2Δu ≤ K and x ≥ 0, with the
@@ -183,21 +172,10 @@ fn dip_run(horizon: usize) -> (usize, f64) {
             crossed += 1;
             iv.lo
         } else {
+            let rows = TorqueRows::new(&beta1, &beta2, &tau_min, &tau_max);
             let inp = LookaheadInput {
-                table: &t,
-                s,
-                s_dot: sd,
-                dt,
-                beta1: &beta1,
-                beta2: &beta2,
-                tau_min: &tau_min,
-                tau_max: &tau_max,
-                lo: iv.lo,
-                hi: iv.hi,
-                u_scale: 100.0,
-                skip_ratio: 1e-2,
                 horizon,
-                velocity: None,
+                ..LookaheadInput::new(&t, (s, sd, dt), rows, (iv.lo, iv.hi), 100.0)
             };
             let hi = match sddot_cap(&inp) {
                 Some(cap) if horizon > 0 => iv.hi.min(cap).max(iv.lo),

@@ -5,7 +5,9 @@
 use std::sync::Arc;
 use tspvc_controller::config::{ControllerConfig, Nullspace};
 use tspvc_controller::controller::Controller;
-use tspvc_controller::lookahead::{sddot_cap, LookaheadInput, TorqueTable, VelocityLimit};
+use tspvc_controller::lookahead::{
+    sddot_cap, LookaheadInput, TorqueRows, TorqueTable, VelocityLimit,
+};
 use tspvc_controller::model::{forward_dynamics, Data, Model, Vector7, NJ};
 use tspvc_controller::paper;
 use tspvc_controller::plan::{Plan, PlanConfig};
@@ -211,24 +213,11 @@ fn integrator_run_with(horizon: usize, delta: f64, sd0: f64) -> (f64, f64) {
         let mut dq = [0.0; NJ];
         dq[0] = d1 * sd + delta;
         let (lo, hi) = (-10.0, 10.0);
+        let rows = TorqueRows::new(&beta1, &beta2, &tau_min, &tau_max);
         let inp = LookaheadInput {
-            table: &t,
-            s,
-            s_dot: sd,
-            dt,
-            beta1: &beta1,
-            beta2: &beta2,
-            tau_min: &tau_min,
-            tau_max: &tau_max,
-            lo,
-            hi,
-            u_scale: 10.0,
-            skip_ratio: 1e-2,
             horizon,
-            velocity: Some(VelocityLimit {
-                dq: &dq,
-                dq_max: &dq_max,
-            }),
+            velocity: Some(VelocityLimit { dq: &dq, dq_max }),
+            ..LookaheadInput::new(&t, (s, sd, dt), rows, (lo, hi), 10.0)
         };
         let u = match sddot_cap(&inp) {
             Some(cap) if horizon > 0 => hi.min(cap).max(lo),

@@ -28,7 +28,7 @@ pub struct ExperimentArgs {
 }
 
 pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
-    let threads = a.job.threads()?;
+    let job = a.job.job()?;
     let d = ExperimentOptions::default();
     let dq_noise = a.dq_noise.unwrap_or(d.dq_noise);
     if !(dq_noise.is_finite() && dq_noise >= 0.0) {
@@ -37,12 +37,11 @@ pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
         )));
     }
     let opts = ExperimentOptions {
-        threads,
+        job,
         k_gamma: a.k_gamma,
         dq_noise,
         noise_seed: a.noise_seed.unwrap_or(d.noise_seed),
         record: true,
-        progress: !a.job.quiet,
     };
     let mut result = run_experiment(&opts)?;
     if !a.no_files {
@@ -50,7 +49,7 @@ pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
             eprintln!("writing MCAP files and figures to {} ...", a.out.display());
         }
         let t0 = std::time::Instant::now();
-        write_files(&mut result, &a.out, threads)?;
+        write_files(&mut result, &a.out, job.threads)?;
         result.json.timings.files = t0.elapsed().as_secs_f64();
         result.json.timings.total += result.json.timings.files;
     }

@@ -101,13 +101,18 @@ pub struct JobArgs {
 }
 
 impl JobArgs {
-    /// The worker threads in force: the flag's (at least 1), else the available cores.
-    pub fn threads(&self) -> Result<usize, CliError> {
-        match self.threads {
-            Some(0) => Err(usage("--threads: must be at least 1, got 0")),
-            Some(n) => Ok(n),
-            None => Ok(tspvc_plant_sim::parallel::default_threads()),
-        }
+    /// The job of the flags: the worker threads (at least 1; the available cores without the flag), progress
+    /// unless `--quiet`.
+    pub fn job(&self) -> Result<crate::job::Job, CliError> {
+        let threads = match self.threads {
+            Some(0) => return Err(usage("--threads: must be at least 1, got 0")),
+            Some(n) => n,
+            None => tspvc_plant_sim::parallel::default_threads(),
+        };
+        Ok(crate::job::Job {
+            threads,
+            progress: !self.quiet,
+        })
     }
 }
 

@@ -22,10 +22,9 @@ pub struct RobustnessArgs {
 }
 
 pub fn run(a: &RobustnessArgs) -> Result<(), super::CliError> {
-    let threads = a.job.threads()?;
+    let job = a.job.job()?;
     let opts = SweepOptions {
-        threads,
-        progress: !a.job.quiet,
+        job,
         identify_load: a.identify_load,
         ..SweepOptions::default()
     };

@@ -38,7 +38,7 @@ pub(super) fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
 }
 
 pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
-    let threads = a.job.threads()?;
+    let job = a.job.job()?;
     let load = a.payload.flags()?;
     let payload = if load.is_empty() {
         None
@@ -46,11 +46,10 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
         Some(load.on(tspvc_controller::model::PayloadDescription::NONE)?)
     };
     let opts = StudyOptions {
-        threads,
+        job,
         payload,
         k_gamma: a.k_gamma,
         record: !a.no_files,
-        progress: !a.job.quiet,
         robot_limits: a.robot_limits,
         ..StudyOptions::default()
     };
@@ -64,7 +63,7 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
             eprintln!("writing MCAP files and plots to {} ...", a.out.display());
         }
         let t0 = std::time::Instant::now();
-        write_study_files(&mut result, &a.out, threads)?;
+        write_study_files(&mut result, &a.out, job.threads)?;
         result.json.timings.files = t0.elapsed().as_secs_f64();
         result.json.timings.total += result.json.timings.files;
     }

@@ -5,6 +5,7 @@
 //! with the paper's PVC (torque bounds only) and with the PVC of the robot's limits (ours:
 //! torque-rate and velocity bounds, docs/controller.md "The robot's limits").
 
+use crate::job::Job;
 use crate::study::{Finding, KGammaChoice, RunGains};
 use serde::Serialize;
 use std::sync::Arc;
@@ -17,7 +18,6 @@ use tspvc_controller::plan::{AccelerationLimits, LimitSource, Plan, PlanConfig, 
 use tspvc_plant_sim::parallel::parallel_map;
 use tspvc_plant_sim::plant::{PlantConfig, StopKind};
 use tspvc_plant_sim::run::{run, RunError, RunLimits, RunMetrics, RunOutcome};
-use tspvc_plant_sim::tune::tune;
 
 mod output;
 pub use output::{markdown, table, terminal, write_files, write_reports};
@@ -67,7 +67,7 @@ impl PvcVariant {
 /// Options of the experiment.
 #[derive(Clone, Debug)]
 pub struct ExperimentOptions {
-    pub threads: usize,
+    pub job: Job,
     /// k_γ of the PVC runs: Table III's (the default) or tuned on this plant as in the study.
     pub k_gamma: KGammaChoice,
     /// Standard deviation of the noise on the measured q̇ (rad/s) and its seed.
@@ -75,18 +75,16 @@ pub struct ExperimentOptions {
     pub noise_seed: u64,
     /// Keep every tick (for the MCAP files and the figures; the findings on γ need it too).
     pub record: bool,
-    pub progress: bool,
 }
 
 impl Default for ExperimentOptions {
     fn default() -> Self {
         ExperimentOptions {
-            threads: tspvc_plant_sim::parallel::default_threads(),
+            job: Job::default(),
             k_gamma: KGammaChoice::Paper,
             dq_noise: DEFAULT_DQ_NOISE,
             noise_seed: 1,
             record: true,
-            progress: true,
         }
     }
 }
@@ -152,12 +150,6 @@ pub enum ExperimentError {
     Plan(#[from] PlanError),
     #[error(transparent)]
     Run(#[from] RunError),
-}
-
-fn say(opts: &ExperimentOptions, msg: &str) {
-    if opts.progress {
-        eprintln!("{msg}");
-    }
 }
 
 /// The plant of the experiment: the real tool, friction, velocity noise, the rate limiter, the safety stop.
@@ -226,9 +218,7 @@ fn gamma_settling(o: &RunOutcome) -> (Option<f64>, Option<f64>) {
 pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, ExperimentError> {
     let t_start = Instant::now();
     let nominal = Model::panda();
-    say(
-        opts,
-        "planning the paper's circle on the nominal Panda (TCP 103.4 mm) with its torque, velocity and acceleration limits ...",
+    opts.job.say("planning the paper's circle on the nominal Panda (TCP 103.4 mm) with its torque, velocity and acceleration limits ...",
     );
     let plan = Arc::new(Plan::new(
         nominal.clone(),
@@ -236,41 +226,26 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, Expe
         experiment_plan_config(),
     )?);
     let t_plan = t_start.elapsed().as_secs_f64();
-    say(
-        opts,
-        &format!(
-            "  T_nom = {:.4} s (Table III implies {} s)",
-            plan.t_nom(),
-            paper::EXPERIMENT_T_NOM
-        ),
-    );
+    opts.job.say(&format!(
+        "  T_nom = {:.4} s (Table III implies {} s)",
+        plan.t_nom(),
+        paper::EXPERIMENT_T_NOM
+    ));
     let plant = experiment_plant(opts);
     let t_tune0 = Instant::now();
     // (controller, variant) → tuned k_γ.
     let mut tuned = [[None; 3]; 3];
     if opts.k_gamma == KGammaChoice::Tuned {
-        say(
-            opts,
-            "tuning k_gamma on the experiment's plant (smallest value in [0, 3000] without torque violations) ...",
+        opts.job.say("tuning k_gamma on the experiment's plant (smallest value in [0, 3000] without torque violations) ...",
         );
         for c in Nullspace::ALL {
             for (vi, v) in PvcVariant::ALL.into_iter().enumerate().skip(1) {
-                let r = tune(
-                    &plan,
-                    &nominal,
+                let r = opts.job.tune(
+                    (&plan, &nominal),
                     &experiment_controller(c, v, None),
                     &plant,
-                    opts.threads,
+                    (&format!("{c}{}", v.suffix()), ""),
                 )?;
-                say(
-                    opts,
-                    &format!(
-                        "  {c}{}: k_gamma = {}",
-                        v.suffix(),
-                        r.k_gamma
-                            .map_or("none <= 3000".into(), |k| format!("{k:.1}"))
-                    ),
-                );
                 tuned[c.number() as usize - 1][vi] = r.k_gamma;
             }
         }
@@ -289,16 +264,13 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, Expe
         KGammaChoice::Paper => None,
         KGammaChoice::Tuned => Some(tuned[c.number() as usize - 1][vi].unwrap_or(3000.0)),
     };
-    say(
-        opts,
-        &format!(
-            "running {} closed-loop runs on {} threads ...",
-            jobs.len(),
-            opts.threads
-        ),
-    );
+    opts.job.say(&format!(
+        "running {} closed-loop runs on {} threads ...",
+        jobs.len(),
+        opts.job.threads
+    ));
     let t_runs0 = Instant::now();
-    let results = parallel_map(&jobs, opts.threads, |&(c, vi, v)| {
+    let results = parallel_map(&jobs, opts.job.threads, |&(c, vi, v)| {
         let cfg = experiment_controller(c, v, k_of(c, vi));
         let r = run(
             &plan,
@@ -315,10 +287,11 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, Expe
                 None if m.completed => format!("completed, T = {:.3} s", m.t),
                 None => "not completed".into(),
             };
-            say(
-                opts,
-                &format!("  {c}{}: {end}, RMSE {:.2} mm", v.suffix(), m.rmse_pos_mm),
-            );
+            opts.job.say(&format!(
+                "  {c}{}: {end}, RMSE {:.2} mm",
+                v.suffix(),
+                m.rmse_pos_mm
+            ));
         }
         r
     });
@@ -365,7 +338,7 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, Expe
             findings_robot_limits: findings_ours,
             checks,
             k_gamma_choice: opts.k_gamma,
-            threads: opts.threads,
+            threads: opts.job.threads,
             timings: crate::study::StudyTimings {
                 planning: t_plan,
                 tuning: t_tune,

@@ -16,7 +16,7 @@ pub use types::{Command, Diagnostics, Measurement, PathState, Phase, StepStatus,
 
 use crate::config::{ConfigError, ControllerConfig, PvcMode};
 use crate::identify::{fit_load_at_rest, LoadFit};
-use crate::lookahead::{sddot_cap, LookaheadInput, VelocityLimit};
+use crate::lookahead::{sddot_cap, LookaheadInput, TorqueRows, VelocityLimit};
 use crate::model::{Data, Vector7, NJ};
 use crate::plan::{Plan, PlanError};
 use crate::topp::interval_with_skip;
@@ -471,29 +471,7 @@ impl Controller {
                     // The largest s̈ the bounds allow, for the end rule.
                     upper = hi;
                     if self.cfg.lookahead_ticks > 0 {
-                        // The look-ahead brakes onto a curve one margin lower than the tick's bound: the
-                        // rate-limited change of s̈ overshoots it into the gap.
-                        let dq_max =
-                            self.plan.model.limits.qd_max * (1.0 - 2.0 * self.cfg.velocity_margin);
-                        let inp = LookaheadInput {
-                            table: &self.plan.torque_table,
-                            s,
-                            s_dot: sd,
-                            dt,
-                            beta1: map.beta1.as_ref(),
-                            beta2: map.beta2.as_ref(),
-                            tau_min: lim.tau_min.as_ref(),
-                            tau_max: lim.tau_max.as_ref(),
-                            lo: iv.lo,
-                            hi: iv.hi,
-                            u_scale: self.plan.sddot_scale,
-                            skip_ratio: self.cfg.bound_skip_ratio,
-                            horizon: self.cfg.lookahead_ticks,
-                            velocity: self.cfg.velocity_bounds.then_some(VelocityLimit {
-                                dq: dq_now.as_ref(),
-                                dq_max: dq_max.as_ref(),
-                            }),
-                        };
+                        let inp = self.lookahead_input(&map, (s, sd), (iv.lo, iv.hi), &dq_now);
                         if let Some(cap) = sddot_cap(&inp) {
                             diag.s_ddot_cap = cap;
                             // The lower bound keeps its precedence over the look-ahead.
@@ -642,6 +620,43 @@ impl Controller {
             tau,
             status: StepStatus::Ok,
             diag,
+        }
+    }
+
+    /// The look-ahead's input of the tick at `(s, ṡ)` with the torque map `map`, its bounds `[lo, hi]` and the
+    /// measured joint velocity `dq` (public for the benchmark of [`sddot_cap`] alone).
+    pub fn lookahead_input<'a>(
+        &'a self,
+        map: &'a TorqueMap,
+        (s, s_dot): (f64, f64),
+        bounds: (f64, f64),
+        dq: &'a Vector7,
+    ) -> LookaheadInput<'a> {
+        let lim = &self.plan.model.limits;
+        // The look-ahead brakes onto a curve one margin lower than the tick's bound: the rate-limited change
+        // of s̈ overshoots it into the gap.
+        let dq_max = lim.qd_max * (1.0 - 2.0 * self.cfg.velocity_margin);
+        let rows = TorqueRows::new(
+            map.beta1.as_ref(),
+            map.beta2.as_ref(),
+            lim.tau_min.as_ref(),
+            lim.tau_max.as_ref(),
+        );
+        let table = &self.plan.torque_table;
+        LookaheadInput {
+            skip_ratio: self.cfg.bound_skip_ratio,
+            horizon: self.cfg.lookahead_ticks,
+            velocity: self.cfg.velocity_bounds.then_some(VelocityLimit {
+                dq: dq.as_ref(),
+                dq_max: dq_max.into(),
+            }),
+            ..LookaheadInput::new(
+                table,
+                (s, s_dot, self.cfg.dt),
+                rows,
+                bounds,
+                self.plan.sddot_scale,
+            )
         }
     }
 
