@@ -3,10 +3,19 @@
 use std::sync::Arc;
 use tspvc_controller::config::ControllerConfig;
 use tspvc_controller::model::Model;
-use tspvc_controller::plan::Plan;
+use tspvc_controller::plan::{Plan, PlanError};
 use tspvc_plant_sim::plant::PlantConfig;
 use tspvc_plant_sim::run::RunError;
 use tspvc_plant_sim::tune::{tune, TuneResult};
+
+/// A failure of the study or the experiment: the plan, or a run.
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
 
 /// The worker threads and the progress output of a job (the study, the experiment, the sweep).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -117,12 +117,7 @@ pub fn terminal(j: &StudyJson) -> String {
             h => format!("{h} ticks"),
         }
     );
-    let _ = writeln!(
-        s,
-        "wall time: {} ({} threads)",
-        j.timings.stages(),
-        j.threads
-    );
+    let _ = writeln!(s, "{}", j.timings.text(j.threads));
     s
 }
 
@@ -180,11 +175,6 @@ pub fn markdown(j: &StudyJson) -> String {
     }
     s.push_str("## Findings of the paper, checked on these numbers\n\n");
     s.push_str(&findings_list(j));
-    let _ = writeln!(
-        s,
-        "\nWall time: {} on {} threads.",
-        j.timings.stages(),
-        j.threads
-    );
+    let _ = writeln!(s, "\n{}", j.timings.text(j.threads));
     s
 }

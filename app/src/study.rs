@@ -2,7 +2,7 @@
 //! the metrics of Tables I and II beside the published ones, and the paper's findings checked against the
 //! computed numbers.
 
-use crate::job::Job;
+use crate::job::{Job, JobError};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use std::time::Instant;
@@ -12,7 +12,7 @@ use tspvc_controller::paper::{self, published_row, PaperRow, SCENARIOS};
 use tspvc_controller::plan::{Plan, PlanConfig, PlanError};
 use tspvc_plant_sim::parallel::parallel_map;
 use tspvc_plant_sim::plant::PlantConfig;
-use tspvc_plant_sim::run::{run, RunError, RunLimits, RunMetrics, RunOutcome};
+use tspvc_plant_sim::run::{run, RunLimits, RunMetrics, RunOutcome};
 use tspvc_plant_sim::tune::TuneResult;
 
 /// Which k_γ the PVC runs use.
@@ -143,10 +143,21 @@ pub struct StudyTimings {
 }
 
 impl StudyTimings {
-    /// "planning 0.004 s, tuning 0.813 s, runs 0.085 s, files 0.226 s, total 1.128 s".
-    pub fn stages(&self) -> String {
+    /// The stages' times of a job started at `start`, before its files are written.
+    pub fn since(start: Instant, [planning, tuning, runs]: [f64; 3]) -> Self {
+        StudyTimings {
+            planning,
+            tuning,
+            runs,
+            files: 0.0,
+            total: start.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// "wall time: planning 0.004 s, tuning 0.813 s, runs 0.085 s, files 0.226 s, total 1.128 s (2 threads)".
+    pub fn text(&self, threads: usize) -> String {
         format!(
-            "planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s",
+            "wall time: planning {:.3} s, tuning {:.3} s, runs {:.3} s, files {:.3} s, total {:.3} s ({threads} threads)",
             self.planning, self.tuning, self.runs, self.files, self.total
         )
     }
@@ -174,17 +185,6 @@ pub struct StudyJson {
     pub timings: StudyTimings,
 }
 
-/// A study failure.
-#[derive(Debug, thiserror::Error)]
-pub enum StudyError {
-    #[error(transparent)]
-    Plan(#[from] PlanError),
-    #[error(transparent)]
-    Run(#[from] RunError),
-    #[error("study: {0}")]
-    Io(String),
-}
-
 /// The study's numbers and the recorded runs (scenario-major, then C1..C3 without PVC, then with PVC).
 pub struct StudyResult {
     pub json: StudyJson,
@@ -193,7 +193,7 @@ pub struct StudyResult {
 }
 
 /// Plans the paper's circle on the +5 % model and runs the whole study.
-pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
+pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, JobError> {
     let t_start = Instant::now();
     let study_controller = |c: Nullspace, pvc: bool, k: Option<f64>| ControllerConfig {
         lookahead_ticks: opts.lookahead_ticks,
@@ -383,13 +383,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, StudyError> {
             lookahead_ticks: opts.lookahead_ticks,
             robot_limits: opts.robot_limits,
             threads: opts.job.threads,
-            timings: StudyTimings {
-                planning: t_plan,
-                tuning: t_tune,
-                runs: t_runs,
-                files: 0.0,
-                total: t_start.elapsed().as_secs_f64(),
-            },
+            timings: StudyTimings::since(t_start, [t_plan, t_tune, t_runs]),
         },
         plan,
         outcomes,

@@ -14,8 +14,8 @@ pub mod study_cmd;
 pub mod tune_cmd;
 
 use crate::artifacts::ArtifactError;
+use crate::job::JobError;
 use crate::plots::PlotError;
-use crate::study::StudyError;
 use serde::de::DeserializeOwned;
 use tspvc_controller::config::{ConfigError, Nullspace};
 use tspvc_controller::files;
@@ -49,10 +49,9 @@ pub enum CliError {
     Plan(#[from] PlanError),
     #[error(transparent)]
     Run(#[from] RunError),
+    /// The study or the experiment.
     #[error(transparent)]
-    Study(#[from] StudyError),
-    #[error(transparent)]
-    Experiment(#[from] crate::experiment::ExperimentError),
+    Job(#[from] JobError),
     #[error(transparent)]
     Artifact(#[from] ArtifactError),
     #[error(transparent)]
@@ -73,8 +72,7 @@ impl CliError {
             CliError::Plan(PlanError::Path(_) | PlanError::Model(_) | PlanError::Config(_)) => 2,
             CliError::Plan(_)
             | CliError::Run(_)
-            | CliError::Study(_)
-            | CliError::Experiment(_)
+            | CliError::Job(_)
             | CliError::Artifact(_)
             | CliError::Plot(_)
             | CliError::Failed(_) => 1,

@@ -5,7 +5,7 @@
 //! with the paper's PVC (torque bounds only) and with the PVC of the robot's limits (ours:
 //! torque-rate and velocity bounds, docs/controller.md "The robot's limits").
 
-use crate::job::Job;
+use crate::job::{Job, JobError};
 use crate::study::{Finding, KGammaChoice, RunGains};
 use serde::Serialize;
 use std::sync::Arc;
@@ -14,10 +14,10 @@ use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::controller::Phase;
 use tspvc_controller::model::Model;
 use tspvc_controller::paper::{self, experiment_row, PaperRow};
-use tspvc_controller::plan::{AccelerationLimits, LimitSource, Plan, PlanConfig, PlanError};
+use tspvc_controller::plan::{AccelerationLimits, LimitSource, Plan, PlanConfig};
 use tspvc_plant_sim::parallel::parallel_map;
 use tspvc_plant_sim::plant::{PlantConfig, StopKind};
-use tspvc_plant_sim::run::{run, RunError, RunLimits, RunMetrics, RunOutcome};
+use tspvc_plant_sim::run::{run, RunLimits, RunMetrics, RunOutcome};
 
 mod output;
 pub use output::{markdown, table, terminal, write_files, write_reports};
@@ -143,15 +143,6 @@ pub struct ExperimentResult {
     pub outcomes: Vec<RunOutcome>,
 }
 
-/// An experiment failure.
-#[derive(Debug, thiserror::Error)]
-pub enum ExperimentError {
-    #[error(transparent)]
-    Plan(#[from] PlanError),
-    #[error(transparent)]
-    Run(#[from] RunError),
-}
-
 /// The plant of the experiment: the real tool, friction, velocity noise, the rate limiter, the safety stop.
 pub fn experiment_plant(opts: &ExperimentOptions) -> PlantConfig {
     PlantConfig {
@@ -215,7 +206,7 @@ fn gamma_settling(o: &RunOutcome) -> (Option<f64>, Option<f64>) {
 }
 
 /// Plans and runs the experiment.
-pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, ExperimentError> {
+pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, JobError> {
     let t_start = Instant::now();
     let nominal = Model::panda();
     opts.job.say("planning the paper's circle on the nominal Panda (TCP 103.4 mm) with its torque, velocity and acceleration limits ...",
@@ -339,13 +330,7 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, Expe
             checks,
             k_gamma_choice: opts.k_gamma,
             threads: opts.job.threads,
-            timings: crate::study::StudyTimings {
-                planning: t_plan,
-                tuning: t_tune,
-                runs: t_runs,
-                files: 0.0,
-                total: t_start.elapsed().as_secs_f64(),
-            },
+            timings: crate::study::StudyTimings::since(t_start, [t_plan, t_tune, t_runs]),
         },
         plan,
         outcomes,

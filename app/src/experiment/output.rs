@@ -99,12 +99,7 @@ pub fn terminal(j: &ExperimentJson) -> String {
     s.push_str(&findings_text(j));
     s.push_str("\nThe PVC with the robot's limits (ours):\n");
     s.push_str(&checks_text(j));
-    let _ = writeln!(
-        s,
-        "\nwall time: {} ({} threads)",
-        j.timings.stages(),
-        j.threads
-    );
+    let _ = writeln!(s, "\n{}", j.timings.text(j.threads));
     s
 }
 
