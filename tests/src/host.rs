@@ -63,6 +63,14 @@ impl Fmu {
     pub fn instantiate(&self, name: &str, logging_on: bool) -> Instance {
         Instance(must(self.0.instantiate(name, logging_on)))
     }
+
+    /// An instance set up at t = 0 without a stop time and in initialization mode (no logging).
+    pub fn initializing(&self, name: &str) -> Instance {
+        let c = self.instantiate(name, false);
+        assert_eq!(c.setup(0.0, None), OK, "{name}: setup");
+        assert_eq!(c.enter_init(), OK, "{name}: enter initialization mode");
+        c
+    }
 }
 
 /// One instance (the host's, with panicking typed gets); freed on drop.

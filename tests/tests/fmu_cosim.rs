@@ -79,9 +79,7 @@ fn controller_library_against_the_plant_fmu_reproduces_the_run() {
 fn planned_values_are_known_in_initialization_mode() {
     let sc = Scenario::study_c3_pvc_s1();
     let f = load(CONTROLLER);
-    let c = f.instantiate("c", false);
-    assert_eq!(c.setup(0.0, None), OK);
-    assert_eq!(c.enter_init(), OK);
+    let c = f.initializing("c");
     // Planned on this first get, before fmi2ExitInitializationMode.
     assert_eq!(c.real("T_nom"), sc.plan.t_nom());
     assert_eq!(c.reals("q_start", NJ), sc.q_start().to_vec());
@@ -202,9 +200,7 @@ fn an_fmu_state_replays_the_same_steps() {
 #[test]
 fn parameters_report_the_values_in_force() {
     let f = load(CONTROLLER);
-    let c = f.instantiate("c", false);
-    assert_eq!(c.setup(0.0, None), OK);
-    assert_eq!(c.enter_init(), OK);
+    let c = f.initializing("c");
     // The paper's k_gamma, K_q, D_q of the chosen controller unless set.
     assert_eq!((c.integer("controller"), c.real("k_gamma")), (3, 12.0));
     for (ctrl, k, kq, dq) in [
@@ -367,9 +363,7 @@ fn tau_stays_inside_the_limits_against_an_unmodelled_load_and_the_payload_parame
 #[test]
 fn pvc_mode_and_observer_gain_report_their_values_and_refuse_bad_ones() {
     let f = load(CONTROLLER);
-    let c = f.instantiate("c", false);
-    assert_eq!(c.setup(0.0, None), OK);
-    assert_eq!(c.enter_init(), OK);
+    let c = f.initializing("c");
     let vr = f.vr("pvc_mode");
     assert_eq!(
         c.get_string(&[vr]),
