@@ -196,14 +196,8 @@ pub fn render<K>(info: &ModelInfo, vars: &[Variable<K>], guid: &str) -> String {
     let outputs: Vec<usize> = (0..vars.len())
         .filter(|&i| vars[i].causality == Causality::Output)
         .collect();
-    if !outputs.is_empty() {
-        // Sampled outputs: computed in fmi2DoStep from the inputs set before it, so no direct feedthrough.
-        let _ = writeln!(x, "    <Outputs>");
-        for i in &outputs {
-            let _ = writeln!(x, "      <Unknown index=\"{}\" dependencies=\"\"/>", i + 1);
-        }
-        let _ = writeln!(x, "    </Outputs>");
-    }
+    // Sampled outputs: computed in fmi2DoStep from the inputs set before it, so no direct feedthrough.
+    unknowns(&mut x, "Outputs", &outputs, " dependencies=\"\"");
     let initial: Vec<usize> = (0..vars.len())
         .filter(|&i| {
             matches!(
@@ -212,16 +206,23 @@ pub fn render<K>(info: &ModelInfo, vars: &[Variable<K>], guid: &str) -> String {
             )
         })
         .collect();
-    if !initial.is_empty() {
-        let _ = writeln!(x, "    <InitialUnknowns>");
-        for i in &initial {
-            let _ = writeln!(x, "      <Unknown index=\"{}\"/>", i + 1);
-        }
-        let _ = writeln!(x, "    </InitialUnknowns>");
-    }
+    unknowns(&mut x, "InitialUnknowns", &initial, "");
     let _ = writeln!(x, "  </ModelStructure>");
     let _ = writeln!(x, "</fmiModelDescription>");
     x
+}
+
+/// One block of `<ModelStructure>`: `<tag>` with an `<Unknown index=".."{attrs}/>` for each of the 0-based
+/// `indices` (the XML's are 1-based); nothing when there are none.
+fn unknowns(x: &mut String, tag: &str, indices: &[usize], attrs: &str) {
+    if indices.is_empty() {
+        return;
+    }
+    let _ = writeln!(x, "    <{tag}>");
+    for i in indices {
+        let _ = writeln!(x, "      <Unknown index=\"{}\"{attrs}/>", i + 1);
+    }
+    let _ = writeln!(x, "    </{tag}>");
 }
 
 #[cfg(test)]

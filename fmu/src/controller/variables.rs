@@ -65,14 +65,15 @@ pub enum Key {
     TEnd,
 }
 
-/// Offsets of the inputs in the measurement vector of 27 values.
+/// Offsets of the inputs in the measurement vector of 27 values, each after the one before it: q and dq
+/// (`NJ` each), p_e (3), quat_e (4), v_e (3), w_e (3).
 pub const IN_Q: usize = 0;
-pub const IN_DQ: usize = 7;
-pub const IN_PE: usize = 14;
-pub const IN_QUAT: usize = 17;
-pub const IN_VE: usize = 21;
-pub const IN_WE: usize = 24;
-pub const IN_LEN: usize = 27;
+pub const IN_DQ: usize = IN_Q + NJ;
+pub const IN_PE: usize = IN_DQ + NJ;
+pub const IN_QUAT: usize = IN_PE + 3;
+pub const IN_VE: usize = IN_QUAT + 4;
+pub const IN_WE: usize = IN_VE + 3;
+pub const IN_LEN: usize = IN_WE + 3;
 
 /// The setup key of each parameter that is one: `fmi2Set*` of the parameter is `Overrides::set(key, value)`
 /// and a get shows the value in force there. The one place a parameter meets the setup: a new parameter
