@@ -106,13 +106,11 @@ impl PvcMode {
 impl std::str::FromStr for PvcMode {
     type Err = String;
     fn from_str(s: &str) -> Result<PvcMode, String> {
-        match s {
-            "robust" => Ok(PvcMode::Robust),
-            "paper" => Ok(PvcMode::Paper),
-            other => Err(format!(
-                "unknown PVC mode \"{other}\" (use robust or paper)"
-            )),
-        }
+        crate::options::parse_name(
+            "PVC mode",
+            s,
+            &[("robust", PvcMode::Robust), ("paper", PvcMode::Paper)],
+        )
     }
 }
 
@@ -305,26 +303,15 @@ impl ControllerConfig {
     /// finite `qd_max` (velocity) for every joint.
     pub fn check_model(&self, limits: &crate::model::Limits) -> Result<(), ConfigError> {
         for i in 0..crate::model::NJ {
+            let joint = i + 1;
             let d = limits.dtau_max[i];
-            if self.torque_rate_bounds && !(d.is_finite() && d > 0.0) {
-                return Err(ConfigError {
-                    field: "torque_rate_bounds".into(),
-                    message: format!(
-                        "the model gives no torque-rate limit for joint {} (dtau_max = {d}); add dtau_max to that [[joint]] of the model file",
-                        i + 1
-                    ),
-                });
-            }
+            need_limit(self.torque_rate_bounds, "torque_rate_bounds", d, || {
+                format!("the model gives no torque-rate limit for joint {joint} (dtau_max = {d}); add dtau_max to that [[joint]] of the model file")
+            })?;
             let v = limits.qd_max[i];
-            if self.velocity_bounds && !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError {
-                    field: "velocity_bounds".into(),
-                    message: format!(
-                        "the model gives no finite velocity limit for joint {} (qd_max = {v})",
-                        i + 1
-                    ),
-                });
-            }
+            need_limit(self.velocity_bounds, "velocity_bounds", v, || {
+                format!("the model gives no finite velocity limit for joint {joint} (qd_max = {v})")
+            })?;
         }
         Ok(())
     }
@@ -444,4 +431,21 @@ impl ControllerConfig {
         }
         Ok(())
     }
+}
+
+/// [`ControllerConfig::check_model`]'s check of one joint's limit `v` for the bound `field`: while the bound
+/// is on (`on`), a limit that is not finite and positive is the error `message()`.
+fn need_limit(
+    on: bool,
+    field: &str,
+    v: f64,
+    message: impl FnOnce() -> String,
+) -> Result<(), ConfigError> {
+    if on && !(v.is_finite() && v > 0.0) {
+        return Err(ConfigError {
+            field: field.into(),
+            message: message(),
+        });
+    }
+    Ok(())
 }

@@ -10,23 +10,13 @@ use std::path::Path;
 
 /// Reads and checks a TOML model file.
 pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
-    let path = path.as_ref();
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let (file, text) = read_text(path, |file, source| ModelError::Io { file, source })?;
     Model::from_toml_str(&text, &file)
 }
 
 /// Reads and checks a TOML file with a `[payload]` table (an end-effector load, e.g. `franka_hand.toml`).
 pub fn read_payload(path: impl AsRef<Path>) -> Result<PayloadDescription, ModelError> {
-    let path = path.as_ref();
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::LoadIo {
-        file: file.clone(),
-        source,
-    })?;
+    let (file, text) = read_text(path, |file, source| ModelError::LoadIo { file, source })?;
     PayloadDescription::from_toml_str(&text, &file)
 }
 
@@ -40,11 +30,7 @@ pub fn read_model_or_panda(file: Option<&Path>) -> Result<Model, ModelError> {
 
 /// Reads a TOML file with a `[path]` table.
 pub fn read_path(path: impl AsRef<Path>) -> Result<PathDescription, PathError> {
-    let file = path.as_ref().display().to_string();
-    let text = std::fs::read_to_string(path.as_ref()).map_err(|source| PathError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let (file, text) = read_text(path, |file, source| PathError::Io { file, source })?;
     PathDescription::from_toml_str(&text, &file)
 }
 
@@ -56,9 +42,8 @@ where
     R: DeserializeOwned + Default,
 {
     let path = path.as_ref();
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| SetupError::File {
-        origin: origin.clone(),
+    let (origin, text) = read_text(path, |origin, e| SetupError::File {
+        origin,
         message: format!("cannot read it: {e}"),
     })?;
     SetupFile::parse::<P, R>(
@@ -66,4 +51,18 @@ where
         &origin,
         Some(path.parent().unwrap_or(Path::new("."))),
     )
+}
+
+/// The name of a file as the errors show it (`path.display()`) and its text; a read that fails is
+/// `err(name, the io error)`.
+fn read_text<E>(
+    path: impl AsRef<Path>,
+    err: impl FnOnce(String, std::io::Error) -> E,
+) -> Result<(String, String), E> {
+    let path = path.as_ref();
+    let file = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((file, text)),
+        Err(e) => Err(err(file, e)),
+    }
 }

@@ -1,5 +1,5 @@
-//! The options the project's tools share, parsed once: joint vectors, fixed-length number lists and an
-//! end-effector load given as options. Errors name the option ([`UsageError`]).
+//! The options the project's tools share, parsed once: joint vectors, fixed-length number lists, one of a
+//! few names and an end-effector load given as options. Errors name the option ([`UsageError`]).
 
 use crate::model::{Model, PayloadDescription, Vector7, NJ};
 use crate::setup::{Overrides, Setup, SetupError};
@@ -33,6 +33,21 @@ pub fn parse_numbers<const N: usize>(arg: &str, text: &str) -> Result<[f64; N], 
         };
     }
     Ok(out)
+}
+
+/// The value of the name `s` in `choices`, a table of (name, value) pairs; only those names, as written,
+/// are accepted. Otherwise the error says what was wanted and lists the names in their order, e.g.
+/// `unknown scheme "x" (use collocation or interpolation)` for `what` = "scheme".
+pub fn parse_name<T: Copy>(what: &str, s: &str, choices: &[(&str, T)]) -> Result<T, String> {
+    if let Some(&(_, value)) = choices.iter().find(|(name, _)| *name == s) {
+        return Ok(value);
+    }
+    let names: Vec<&str> = choices.iter().map(|&(name, _)| name).collect();
+    let names = match names.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+        _ => names.concat(),
+    };
+    Err(format!("unknown {what} \"{s}\" (use {names})"))
 }
 
 /// An end-effector load as a tool's options give it (`tspvc`'s flags, the bridge nodes' options): a

@@ -9,6 +9,7 @@ use serde_json::json;
 use std::path::PathBuf;
 use tspvc_controller::files;
 use tspvc_controller::model::{forward_kinematics, Data, Model, Vector7, NJ};
+use tspvc_controller::options::parse_name;
 use tspvc_controller::plan::Plan;
 use tspvc_controller::setup::{LoadFlags, Overrides, Setup};
 use tspvc_controller::topp::Scheme;
@@ -104,13 +105,14 @@ pub struct PlanArgs {
 }
 
 fn parse_scheme(s: &str) -> Result<Scheme, String> {
-    match s {
-        "collocation" => Ok(Scheme::Collocation),
-        "interpolation" => Ok(Scheme::Interpolation),
-        other => Err(format!(
-            "unknown scheme \"{other}\" (use collocation or interpolation)"
-        )),
-    }
+    parse_name(
+        "scheme",
+        s,
+        &[
+            ("collocation", Scheme::Collocation),
+            ("interpolation", Scheme::Interpolation),
+        ],
+    )
 }
 
 impl PlanArgs {

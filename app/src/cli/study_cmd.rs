@@ -4,6 +4,7 @@ use crate::artifacts::{write_study_files, write_study_reports};
 use crate::study::{run_study, KGammaChoice, StudyOptions};
 use clap::Args;
 use std::path::PathBuf;
+use tspvc_controller::options::parse_name;
 
 #[derive(Args, Debug)]
 pub struct StudyArgs {
@@ -30,11 +31,14 @@ pub struct StudyArgs {
 }
 
 pub(super) fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
-    match s {
-        "tuned" => Ok(KGammaChoice::Tuned),
-        "paper" => Ok(KGammaChoice::Paper),
-        other => Err(format!("unknown choice \"{other}\" (use tuned or paper)")),
-    }
+    parse_name(
+        "choice",
+        s,
+        &[
+            ("tuned", KGammaChoice::Tuned),
+            ("paper", KGammaChoice::Paper),
+        ],
+    )
 }
 
 pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
