@@ -41,31 +41,6 @@ pub struct TuneResult {
     pub candidates: Vec<Candidate>,
 }
 
-fn evaluate(
-    plan: &Arc<Plan>,
-    nominal: &Model,
-    ctrl: &ControllerConfig,
-    plant: &PlantConfig,
-    k: f64,
-) -> Result<Candidate, RunError> {
-    let cfg = ControllerConfig {
-        pvc: true,
-        k_gamma: Some(k),
-        ..ctrl.clone()
-    };
-    let limits = RunLimits {
-        stop_on_violation: true,
-        tail_ticks: 0,
-        ..RunLimits::default()
-    };
-    let r = run(plan, nominal, &cfg, plant, &limits, false)?;
-    Ok(Candidate {
-        k_gamma: k,
-        violations: r.metrics.torque_violation_ticks,
-        completed: r.metrics.completed,
-    })
-}
-
 fn passes(c: &Candidate) -> bool {
     c.violations == 0 && c.completed
 }
@@ -78,8 +53,27 @@ pub fn tune(
     plant: &PlantConfig,
     threads: usize,
 ) -> Result<TuneResult, RunError> {
+    let limits = RunLimits {
+        stop_on_violation: true,
+        tail_ticks: 0,
+        ..RunLimits::default()
+    };
+    // One candidate: a run with PVC on and k_γ = k that stops at its first violation.
+    let evaluate = |k: f64| -> Result<Candidate, RunError> {
+        let cfg = ControllerConfig {
+            pvc: true,
+            k_gamma: Some(k),
+            ..ctrl.clone()
+        };
+        let r = run(plan, nominal, &cfg, plant, &limits, false)?;
+        Ok(Candidate {
+            k_gamma: k,
+            violations: r.metrics.torque_violation_ticks,
+            completed: r.metrics.completed,
+        })
+    };
     let grid: Vec<f64> = K_GAMMA_GRID.to_vec();
-    let evaluated = parallel_map(&grid, threads, |&k| evaluate(plan, nominal, ctrl, plant, k));
+    let evaluated = parallel_map(&grid, threads, |&k| evaluate(k));
     let mut candidates = Vec::with_capacity(grid.len() + REFINE_STEPS);
     for c in evaluated {
         candidates.push(c?);
@@ -95,7 +89,7 @@ pub fn tune(
         let mut lo = candidates[first - 1].k_gamma;
         for _ in 0..REFINE_STEPS {
             let mid = 0.5 * (lo + hi);
-            let c = evaluate(plan, nominal, ctrl, plant, mid)?;
+            let c = evaluate(mid)?;
             candidates.push(c);
             if passes(&c) {
                 hi = mid;

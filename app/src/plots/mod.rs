@@ -113,25 +113,37 @@ pub(super) fn render_figure_sized<T: Figure>(
     let svg = with_suffix(base, ".svg");
     let png = with_suffix(base, ".png");
     check_dir(&svg)?;
-    {
-        let root = SVGBackend::new(&svg, size).into_drawing_area();
-        fig.draw(&root)
-            .and_then(|()| root.present().map_err(err))
-            .map_err(|message| PlotError::Draw {
-                path: svg.clone(),
-                message,
-            })?;
-    }
-    {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
-        fig.draw(&root)
-            .and_then(|()| root.present().map_err(err))
-            .map_err(|message| PlotError::Draw {
-                path: png.clone(),
-                message,
-            })?;
-    }
+    render(fig, SVGBackend::new(&svg, size).into_drawing_area(), &svg)?;
+    render(
+        fig,
+        BitMapBackend::new(&png, size).into_drawing_area(),
+        &png,
+    )?;
     Ok(vec![svg, png])
+}
+
+/// Draws `fig` on `root` and presents it, which writes the file of `root`'s backend: `path`, which an error
+/// names. `root` is dropped before this returns, so one backend is done before the next one starts.
+fn render<T: Figure, DB: DrawingBackend>(
+    fig: &T,
+    root: DrawingArea<DB, Shift>,
+    path: &Path,
+) -> Result<(), PlotError> {
+    fig.draw(&root)
+        .and_then(|()| root.present().map_err(err))
+        .map_err(|message| PlotError::Draw {
+            path: path.to_path_buf(),
+            message,
+        })
+}
+
+/// The start of a figure: `root` filled white with `title` at its top; the area below the title.
+pub(super) fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+) -> Result<DrawingArea<DB, Shift>, String> {
+    root.fill(&WHITE).map_err(err)?;
+    root.titled(title, text_style(TITLE_SIZE)).map_err(err)
 }
 
 /// Range of finite values, or `None`.

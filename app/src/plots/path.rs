@@ -24,10 +24,7 @@ const PATH_LEGEND_W: u32 = 270;
 
 impl Figure for PathFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Drawn {
-        root.fill(&WHITE).map_err(err)?;
-        let area = root
-            .titled(self.title, text_style(TITLE_SIZE))
-            .map_err(err)?;
+        let area = titled(root, self.title)?;
         // The legend sits in a column right of the plot, so it never hides a path.
         let (aw, ah) = area.dim_in_pixel();
         let (plot_area, legend_area) = area.split_horizontally(aw.saturating_sub(PATH_LEGEND_W));

@@ -221,10 +221,7 @@ impl SignalsFigure<'_> {
 
 impl Figure for SignalsFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Drawn {
-        root.fill(&WHITE).map_err(err)?;
-        let area = root
-            .titled(self.title, text_style(TITLE_SIZE))
-            .map_err(err)?;
+        let area = titled(root, self.title)?;
         let (_, h) = area.dim_in_pixel();
         // The bottom panel also holds the time axis title.
         let ph = (h as i32 - 27) / 4;
