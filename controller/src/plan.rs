@@ -187,9 +187,7 @@ impl Plan {
     /// dynamics (another load, say): the torque coefficients, TOPP-RA and the look-ahead's table, without
     /// the IK. Errors if the kinematics differ (the joint path would not be the model's).
     pub fn replanned(&self, model: Model) -> Result<Plan, PlanError> {
-        let same = model.origin == self.model.origin
-            && model.rot_x == self.model.rot_x
-            && model.theta_offset == self.model.theta_offset
+        let same = model.joints == self.model.joints
             && model.flange == self.model.flange
             && model.tcp_in_flange() == self.model.tcp_in_flange()
             && model.limits == self.model.limits

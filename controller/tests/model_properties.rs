@@ -129,8 +129,8 @@ fn perturbations_scale_what_they_should_and_nothing_else() {
     for (now, before) in d.o_m.iter().zip(&frames0) {
         assert!((now.p - before.p * 1.05).norm() < 1e-14);
     }
-    assert!((l.description.flange.d - 0.107 * 1.05).abs() < 1e-15);
-    assert!((l.description.joint[0].d - 0.333 * 1.05).abs() < 1e-15);
+    assert!((l.description.flange.d.unwrap() - 0.107 * 1.05).abs() < 1e-15);
+    assert!((l.description.joint[0].d.unwrap() - 0.333 * 1.05).abs() < 1e-15);
     assert!((l.description.tcp_offset - 0.1034 * 1.05).abs() < 1e-15);
     for i in 0..NJ {
         assert_eq!(l.links[i].mass, m.links[i].mass);
@@ -227,7 +227,7 @@ fn forward_kinematics_of_general_dh_angles_matches_the_product_of_transforms() {
             .iter_mut()
             .zip([0.3, -1.2, 2.5, 0.0, std::f64::consts::FRAC_PI_2, -0.7, 3.0])
     {
-        j.alpha = alpha;
+        j.alpha = Some(alpha);
         j.theta_offset = 0.1 * alpha;
     }
     let m = Model::from_description(desc.clone(), "general").unwrap();
@@ -247,7 +247,12 @@ fn forward_kinematics_of_general_dh_angles_matches_the_product_of_transforms() {
             rx * tx * rz * tz
         };
         for (i, j) in desc.joint.iter().enumerate() {
-            t *= dh(j.a, j.d, j.alpha, q[i] + j.theta_offset);
+            t *= dh(
+                j.a.unwrap(),
+                j.d.unwrap(),
+                j.alpha.unwrap(),
+                q[i] + j.theta_offset,
+            );
             assert!(
                 (t - d.o_m[i].to_homogeneous()).abs().max() < 1e-12,
                 "frame {}",
@@ -255,7 +260,7 @@ fn forward_kinematics_of_general_dh_angles_matches_the_product_of_transforms() {
             );
         }
         let f = &desc.flange;
-        t *= dh(f.a, f.d, f.alpha, f.theta_offset);
+        t *= dh(f.a.unwrap(), f.d.unwrap(), f.alpha.unwrap(), f.theta_offset);
         t *= nalgebra::Matrix4::new_translation(&nalgebra::Vector3::new(0.0, 0.0, desc.tcp_offset));
         assert!((t - tcp.to_homogeneous()).abs().max() < 1e-12);
     }

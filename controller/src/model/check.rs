@@ -1,7 +1,62 @@
 //! The checks of a model description: every value finite, limits ordered, masses positive, inertia tensors
 //! positive definite, the load and the TCP well formed. Each error names the file and the field.
 
-use super::{ModelDescription, ModelError, NJ};
+use super::{ModelDescription, ModelError, Origin, NJ};
+use nalgebra::Vector3;
+
+/// A placement in exactly one form: the DH row `a`, `d`, `alpha` (with `theta_offset`), or `origin`; every
+/// value finite. The error is (field, message), the field named by `at`.
+fn check_placement(
+    (a, d, alpha): (Option<f64>, Option<f64>, Option<f64>),
+    theta_offset: f64,
+    origin: Option<&Origin>,
+    at: &dyn Fn(&str) -> String,
+) -> Result<(), (String, String)> {
+    let finite = |name: &str, v: f64| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err((at(name), format!("must be finite, got {v}")))
+        }
+    };
+    let dh = [("a", a), ("d", d), ("alpha", alpha)];
+    match origin {
+        Some(o) => {
+            if let Some((name, _)) = dh.iter().find(|(_, v)| v.is_some()) {
+                return Err((
+                    at(name),
+                    "give the placement either as a DH row (a, d, alpha) or as an origin, not both"
+                        .into(),
+                ));
+            }
+            if theta_offset != 0.0 {
+                return Err((
+                    at("theta_offset"),
+                    "belongs to a DH row; an origin's rpy holds that rotation".into(),
+                ));
+            }
+            for k in 0..3 {
+                finite(&format!("origin.xyz[{k}]"), o.xyz[k])?;
+                finite(&format!("origin.rpy[{k}]"), o.rpy[k])?;
+            }
+        }
+        None => {
+            for (name, v) in dh {
+                match v {
+                    None => {
+                        return Err((
+                            at(name),
+                            "missing: give a DH row (a, d, alpha) or an origin (xyz, rpy)".into(),
+                        ))
+                    }
+                    Some(v) => finite(name, v)?,
+                }
+            }
+            finite("theta_offset", theta_offset)?;
+        }
+    }
+    Ok(())
+}
 
 pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelError> {
     let err = |field: String, message: String| ModelError::Invalid {
@@ -46,14 +101,14 @@ pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelE
     if let Some(p) = &desc.payload {
         p.check().map_err(|(field, message)| err(field, message))?;
     }
-    for (name, v) in [
-        ("a", desc.flange.a),
-        ("d", desc.flange.d),
-        ("alpha", desc.flange.alpha),
-        ("theta_offset", desc.flange.theta_offset),
-    ] {
-        finite(format!("flange.{name}"), v)?;
-    }
+    let f = &desc.flange;
+    check_placement(
+        (f.a, f.d, f.alpha),
+        f.theta_offset,
+        f.origin.as_ref(),
+        &|name| format!("flange.{name}"),
+    )
+    .map_err(|(field, message)| err(field, message))?;
     for (i, j) in desc.joint.iter().enumerate() {
         let at = |f: &str| {
             format!(
@@ -62,11 +117,18 @@ pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelE
                 j.name.as_deref().unwrap_or("unnamed")
             )
         };
+        check_placement((j.a, j.d, j.alpha), j.theta_offset, j.origin.as_ref(), &at)
+            .map_err(|(field, message)| err(field, message))?;
+        if let Some(a) = j.axis {
+            let n = Vector3::from(a).norm();
+            if a.iter().any(|v| !v.is_finite()) || (n - 1.0).abs() > 1e-6 {
+                return Err(err(
+                    at("axis"),
+                    format!("must be a unit vector, got {a:?} (norm {n})"),
+                ));
+            }
+        }
         for (name, v) in [
-            ("a", j.a),
-            ("d", j.d),
-            ("alpha", j.alpha),
-            ("theta_offset", j.theta_offset),
             ("q_min", j.q_min),
             ("q_max", j.q_max),
             ("qd_max", j.qd_max),

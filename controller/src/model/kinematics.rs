@@ -58,10 +58,11 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &Vector7) -> Pose {
     let mut r = Matrix3::identity();
     let mut p = Vector3::zeros();
     for i in 0..NJ {
-        p += r * model.origin[i];
-        // r · RotX(α) · RotZ(θ): RotZ only mixes the first two columns.
-        let w = model.rot_x[i].right_mul(&r);
-        let (s, c) = (q[i] + model.theta_offset[i]).sin_cos();
+        let joint = &model.joints[i];
+        p += r * joint.translation;
+        // r · R_i · RotZ(q_i): RotZ only mixes the first two columns.
+        let w = joint.rotation.right_mul(&r);
+        let (s, c) = q[i].sin_cos();
         let c0 = w.column(0) * c + w.column(1) * s;
         let c1 = w.column(1) * c - w.column(0) * s;
         r = Matrix3::from_columns(&[c0, c1, w.column(2).into_owned()]);

@@ -14,6 +14,7 @@ mod check;
 pub mod dynamics;
 pub mod kinematics;
 pub mod load;
+pub mod urdf;
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -66,16 +67,78 @@ pub enum ModelError {
     },
 }
 
-/// One row of Craig's modified Denavit–Hartenberg table:
-/// `T = RotX(alpha) · TransX(a) · RotZ(q + theta_offset) · TransZ(d)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+/// A fixed placement written as URDF writes a joint's origin: the translation `xyz` (m), then the fixed-axis
+/// roll-pitch-yaw rotation `R = Rz(yaw)·Ry(pitch)·Rx(roll)` (rad).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct DhRow {
-    pub a: f64,
-    pub d: f64,
-    pub alpha: f64,
+pub struct Origin {
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+impl Origin {
+    /// The placement as a pose in the parent frame.
+    pub fn pose(&self) -> Pose {
+        Pose {
+            r: rpy_matrix(self.rpy),
+            p: Vector3::from(self.xyz),
+        }
+    }
+}
+
+/// `Rz(yaw)·Ry(pitch)·Rx(roll)` of `[roll, pitch, yaw]`, the convention of URDF and of ROS.
+pub fn rpy_matrix([r, p, y]: [f64; 3]) -> Matrix3<f64> {
+    rot_z(y) * rot_y(p) * rot_x(r)
+}
+
+/// A fixed frame of the model file (the flange in the last link frame), in one of two forms: a row of
+/// Craig's modified Denavit–Hartenberg table, `T = RotX(alpha) · TransX(a) · RotZ(theta_offset) · TransZ(d)`
+/// (`a`, `d`, `alpha`), or a URDF-style `origin`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameDescription {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub a: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub d: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
     #[serde(default)]
     pub theta_offset: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<Origin>,
+}
+
+impl FrameDescription {
+    /// The frame's pose in its parent (checked by the model's validation: exactly one form is given).
+    pub fn pose(&self) -> Pose {
+        placement(
+            (self.a, self.d, self.alpha),
+            self.theta_offset,
+            self.origin.as_ref(),
+        )
+    }
+}
+
+/// The placement of a DH row `(a, d, alpha)` with `theta_offset`, or of a URDF origin (the DH row's parts
+/// that are absent count as 0; validation makes sure exactly one form is given).
+fn placement(
+    (a, d, alpha): (Option<f64>, Option<f64>, Option<f64>),
+    theta_offset: f64,
+    origin: Option<&Origin>,
+) -> Pose {
+    match origin {
+        Some(o) => o.pose(),
+        None => {
+            let (a, d, alpha) = (a.unwrap_or(0.0), d.unwrap_or(0.0), alpha.unwrap_or(0.0));
+            Pose {
+                r: rot_x(alpha) * rot_z(theta_offset),
+                p: dh_origin(a, d, alpha),
+            }
+        }
+    }
 }
 
 /// Inertia tensor entries about the centre of mass, axes parallel to the link frame.
@@ -145,17 +208,27 @@ pub struct FrictionEntries {
     pub phi3: f64,
 }
 
-/// One joint of the model file: its DH row, its limits, and the link it moves.
+/// One joint of the model file: its placement in the previous link frame, its axis, its limits, and the
+/// link it moves. The placement is either a row of Craig's modified DH table (`a`, `d`, `alpha`,
+/// `theta_offset`: the joint turns about the z axis of the frame it places) or a URDF-style `origin` with an
+/// `axis` (a unit vector in the joint frame; +z when absent).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointDescription {
     #[serde(default)]
     pub name: Option<String>,
-    pub a: f64,
-    pub d: f64,
-    pub alpha: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub a: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub d: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
     #[serde(default)]
     pub theta_offset: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<Origin>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<[f64; 3]>,
     pub q_min: f64,
     pub q_max: f64,
     pub qd_max: f64,
@@ -178,6 +251,24 @@ pub struct JointDescription {
     pub friction: Option<FrictionEntries>,
 }
 
+impl JointDescription {
+    /// The joint frame's placement in the previous link frame (before the joint turns).
+    pub fn placement(&self) -> Pose {
+        placement(
+            (self.a, self.d, self.alpha),
+            self.theta_offset,
+            self.origin.as_ref(),
+        )
+    }
+
+    /// The unit axis the joint turns about, in its joint frame (+z when the file gives none).
+    pub fn axis(&self) -> Vector3<f64> {
+        self.axis
+            .map(|a| Vector3::from(a).normalize())
+            .unwrap_or_else(Vector3::z)
+    }
+}
+
 /// The model file as written.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -197,7 +288,7 @@ pub struct ModelDescription {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub payload: Option<PayloadDescription>,
     /// Fixed transform from frame 7 to the flange.
-    pub flange: DhRow,
+    pub flange: FrameDescription,
     /// The ready pose (rad, one per joint): the default IK seed at s = 0 and the default start of a plant;
     /// the middle of the joint ranges when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -278,11 +369,11 @@ pub struct Model {
     pub friction: Option<[FrictionEntries; NJ]>,
     /// Lower Cholesky factor L of each link's inertia about its CoM (I_c = L Lᵀ), for the CRBA.
     pub(crate) inertia_sqrt: [Matrix3<f64>; NJ],
-    /// `RotX(alpha_i)` of each joint row, with its special cases.
-    pub(crate) rot_x: [RotX; NJ],
-    /// Origin of frame i in frame i-1 (independent of q for modified DH).
-    pub(crate) origin: [Vector3<f64>; NJ],
-    pub(crate) theta_offset: [f64; NJ],
+    /// The fixed placement of each joint frame in the previous one; the joint turns about its z axis.
+    pub(crate) joints: [JointFrame; NJ],
+    /// The rotation from each link's frame in the file to its joint frame (z along the joint's axis):
+    /// the identity for a joint about +z, a signed permutation for a joint about another coordinate axis.
+    pub axis_frames: [Matrix3<f64>; NJ],
     /// Fixed pose of the flange in frame 7.
     pub(crate) flange: Pose,
     /// Fixed pose of the TCP in frame 7.
@@ -382,11 +473,19 @@ impl Model {
             p.mass *= mass_scale;
             p.inertia = p.inertia.scaled(mass_scale);
         }
-        d.flange.a *= length_scale;
-        d.flange.d *= length_scale;
+        let scale = |v: &mut Option<f64>| *v = v.map(|v| v * length_scale);
+        let scale_origin = |o: &mut Option<Origin>| {
+            if let Some(o) = o {
+                o.xyz = o.xyz.map(|v| v * length_scale);
+            }
+        };
+        scale(&mut d.flange.a);
+        scale(&mut d.flange.d);
+        scale_origin(&mut d.flange.origin);
         for j in &mut d.joint {
-            j.a *= length_scale;
-            j.d *= length_scale;
+            scale(&mut j.a);
+            scale(&mut j.d);
+            scale_origin(&mut j.origin);
             for c in &mut j.com {
                 *c *= length_scale;
             }
@@ -407,18 +506,50 @@ impl Model {
 
     fn derive(desc: ModelDescription, length_scale: f64, mass_scale: f64) -> Model {
         let j = &desc.joint;
-        let rx = std::array::from_fn(|i| RotX::new(j[i].alpha));
-        let origin = std::array::from_fn(|i| dh_origin(j[i].a, j[i].d, j[i].alpha));
-        let theta_offset = std::array::from_fn(|i| j[i].theta_offset);
-        let f = &desc.flange;
-        let flange = Pose {
-            r: rot_x(f.alpha) * rot_z(f.theta_offset),
-            p: dh_origin(f.a, f.d, f.alpha),
-        };
-        let mut links: [Link; NJ] = std::array::from_fn(|i| Link {
-            mass: j[i].mass,
-            com: Vector3::from(j[i].com),
-            inertia: j[i].inertia.matrix(),
+        // Each joint frame is turned so that its z axis is the joint's axis (the identity for a joint about
+        // +z, as every DH joint): placement_i = A_{i-1}ᵀ · P_i · A_i, the link's inertial quantities rotated
+        // by A_iᵀ into it.
+        let axis_frames: [Matrix3<f64>; NJ] = std::array::from_fn(|i| axis_frame(&j[i].axis()));
+        let unturned = |a: &Matrix3<f64>| *a == Matrix3::identity();
+        let joints = std::array::from_fn(|i| {
+            let p = j[i].placement();
+            let (mut r, mut t) = (p.r, p.p);
+            if i > 0 && !unturned(&axis_frames[i - 1]) {
+                r = axis_frames[i - 1].transpose() * r;
+                t = axis_frames[i - 1].transpose() * t;
+            }
+            if !unturned(&axis_frames[i]) {
+                r *= axis_frames[i];
+            }
+            JointFrame {
+                rotation: FixedRotation::new(&r),
+                translation: t,
+            }
+        });
+        let last = &axis_frames[NJ - 1];
+        let mut flange = desc.flange.pose();
+        if !unturned(last) {
+            flange = Pose {
+                r: last.transpose() * flange.r,
+                p: last.transpose() * flange.p,
+            };
+        }
+        let mut links: [Link; NJ] = std::array::from_fn(|i| {
+            let a = &axis_frames[i];
+            let (com, inertia) = (Vector3::from(j[i].com), j[i].inertia.matrix());
+            Link {
+                mass: j[i].mass,
+                com: if unturned(a) {
+                    com
+                } else {
+                    a.transpose() * com
+                },
+                inertia: if unturned(a) {
+                    inertia
+                } else {
+                    a.transpose() * inertia * a
+                },
+            }
         });
         if let Some(p) = &desc.payload {
             links[NJ - 1] = load::merge_payload(&links[NJ - 1], &flange, p);
@@ -472,9 +603,8 @@ impl Model {
             ready,
             friction,
             inertia_sqrt,
-            rot_x: rx,
-            origin,
-            theta_offset,
+            joints,
+            axis_frames,
             flange,
             tcp,
             length_scale,
@@ -527,48 +657,88 @@ impl Data {
     }
 }
 
-/// `RotX(alpha)` of a DH row. The angles 0 and ±π/2 of most arms (all of the Panda's) make it a signed
-/// permutation, which forward kinematics applies without multiplications.
+/// The fixed placement of a joint frame in the previous one.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum RotX {
-    Identity,
-    PlusHalfPi,
-    MinusHalfPi,
+pub(crate) struct JointFrame {
+    pub(crate) rotation: FixedRotation,
+    pub(crate) translation: Vector3<f64>,
+}
+
+/// A fixed rotation. Most arms (the Panda among them) place their joints with rotations that are signed
+/// permutations (DH twists of 0 and ±π/2, URDF rpy of multiples of π/2): then `r · R` picks and negates
+/// columns of `r`, no multiplication.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum FixedRotation {
+    /// Column k of `R` is `sign[k]` times the basis vector `from[k]`.
+    SignedPermutation {
+        from: [usize; 3],
+        sign: [f64; 3],
+    },
     General(Matrix3<f64>),
 }
 
-impl RotX {
-    fn new(alpha: f64) -> RotX {
-        use std::f64::consts::FRAC_PI_2;
-        if alpha == 0.0 {
-            RotX::Identity
-        } else if alpha == FRAC_PI_2 {
-            RotX::PlusHalfPi
-        } else if alpha == -FRAC_PI_2 {
-            RotX::MinusHalfPi
-        } else {
-            RotX::General(rot_x(alpha))
+impl FixedRotation {
+    /// A rotation within 1e-12 of a signed permutation becomes that permutation exactly.
+    fn new(m: &Matrix3<f64>) -> FixedRotation {
+        let mut from = [0; 3];
+        let mut sign = [0.0; 3];
+        for k in 0..3 {
+            let c = m.column(k);
+            let Some(i) = (0..3).find(|&i| (c[i].abs() - 1.0).abs() < 1e-12) else {
+                return FixedRotation::General(*m);
+            };
+            if (0..3).any(|l| l != i && c[l].abs() > 1e-12) {
+                return FixedRotation::General(*m);
+            }
+            from[k] = i;
+            sign[k] = c[i].signum();
         }
+        FixedRotation::SignedPermutation { from, sign }
     }
 
-    /// `r · RotX(alpha)`.
+    /// `r · R`.
     #[inline(always)]
     pub(crate) fn right_mul(&self, r: &Matrix3<f64>) -> Matrix3<f64> {
         match self {
-            RotX::Identity => *r,
-            RotX::PlusHalfPi => Matrix3::from_columns(&[
-                r.column(0).into_owned(),
-                r.column(2).into_owned(),
-                -r.column(1),
-            ]),
-            RotX::MinusHalfPi => Matrix3::from_columns(&[
-                r.column(0).into_owned(),
-                -r.column(2),
-                r.column(1).into_owned(),
-            ]),
-            RotX::General(m) => r * m,
+            FixedRotation::SignedPermutation { from, sign } => {
+                let col = |k: usize| {
+                    let c = r.column(from[k]);
+                    if sign[k] > 0.0 {
+                        c.into_owned()
+                    } else {
+                        -c
+                    }
+                };
+                Matrix3::from_columns(&[col(0), col(1), col(2)])
+            }
+            FixedRotation::General(m) => r * m,
         }
     }
+}
+
+/// A rotation whose third column is the unit `axis`: a signed permutation when the axis is a coordinate
+/// axis (the identity for +z), else a frame built about the axis.
+pub(crate) fn axis_frame(axis: &Vector3<f64>) -> Matrix3<f64> {
+    let (x, y, z) = (Vector3::x(), Vector3::y(), Vector3::z());
+    let near = |v: &Vector3<f64>| (axis - v).norm() < 1e-12;
+    let cols = if near(&z) {
+        return Matrix3::identity();
+    } else if near(&-z) {
+        [x, -y, -z]
+    } else if near(&x) {
+        [y, z, x]
+    } else if near(&-x) {
+        [-y, z, -x]
+    } else if near(&y) {
+        [z, x, y]
+    } else if near(&-y) {
+        [-z, x, -y]
+    } else {
+        let helper = if axis.x.abs() < 0.9 { x } else { y };
+        let u = helper.cross(axis).normalize();
+        [u, axis.cross(&u), *axis]
+    };
+    Matrix3::from_columns(&cols)
 }
 
 /// Rotation about x.

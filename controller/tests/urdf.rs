@@ -1,0 +1,299 @@
+//! The URDF loader: the bundled Panda written as URDF and read back is the same model; joints about other
+//! axes against an independent forward kinematics and the potential energy; fixed links merged; every error
+//! names what is wrong and where.
+
+use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use rand::{RngExt, SeedableRng};
+use tspvc_controller::model::urdf::{description_from_urdf, to_urdf, UrdfOptions};
+use tspvc_controller::model::*;
+
+fn from_urdf(text: &str) -> Result<Model, ModelError> {
+    let d = description_from_urdf(text, "test.urdf", &UrdfOptions::default())?;
+    Model::from_description(d, "test.urdf")
+}
+
+fn random_states(n: usize, seed: u64) -> Vec<(Vector7, Vector7, Vector7)> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let lim = Model::panda().limits;
+    (0..n)
+        .map(|_| {
+            let q = Vector7::from_fn(|i, _| rng.random_range(lim.q_min[i]..lim.q_max[i]));
+            let qd = Vector7::from_fn(|_, _| rng.random_range(-2.0..2.0));
+            let qdd = Vector7::from_fn(|_, _| rng.random_range(-5.0..5.0));
+            (q, qd, qdd)
+        })
+        .collect()
+}
+
+fn max_diff<const R: usize, const C: usize>(
+    a: &nalgebra::SMatrix<f64, R, C>,
+    b: &nalgebra::SMatrix<f64, R, C>,
+) -> f64 {
+    (a - b).abs().max()
+}
+
+#[test]
+fn the_panda_written_as_urdf_and_read_back_is_the_same_model() {
+    let dh = Model::panda();
+    let text = to_urdf(&dh);
+    let u = from_urdf(&text).unwrap();
+    // The URDF has no TCP (a frame, not a link): give the read model the DH model's.
+    let u = u.with_tcp_offset(dh.description.tcp_offset).unwrap();
+    assert_eq!(u.joint_names(), dh.joint_names());
+    let (la, lb) = (&dh.limits, &u.limits);
+    assert_eq!(
+        (la.q_min, la.q_max, la.qd_max, la.tau_min, la.tau_max),
+        (lb.q_min, lb.q_max, lb.qd_max, lb.tau_min, lb.tau_max)
+    );
+    let (mut a, mut b) = (Data::new(), Data::new());
+    for (q, qd, qdd) in random_states(100, 7) {
+        let (ta, tb) = (
+            forward_kinematics(&dh, &mut a, &q),
+            forward_kinematics(&u, &mut b, &q),
+        );
+        assert!(max_diff(&ta.r, &tb.r) < 1e-12 && max_diff(&ta.p, &tb.p) < 1e-12);
+        for i in 0..NJ {
+            assert!(max_diff(&a.o_m[i].r, &b.o_m[i].r) < 1e-12, "frame {i}");
+            assert!(max_diff(&a.o_m[i].p, &b.o_m[i].p) < 1e-12, "frame {i}");
+        }
+        let (ja, jb) = (tcp_jacobian(&dh, &mut a, &q), tcp_jacobian(&u, &mut b, &q));
+        assert!(max_diff(&ja, &jb) < 1e-12);
+        let (ra, rb) = (
+            rnea(&dh, &mut a, &q, &qd, &qdd),
+            rnea(&u, &mut b, &q, &qd, &qdd),
+        );
+        assert!(max_diff(&ra, &rb) < 1e-10, "rnea {}", max_diff(&ra, &rb));
+        let (ma, mb) = (crba(&dh, &mut a, &q), crba(&u, &mut b, &q));
+        assert!(max_diff(&ma, &mb) < 1e-12, "crba {}", max_diff(&ma, &mb));
+        let (ga, gb) = (gravity(&dh, &mut a, &q), gravity(&u, &mut b, &q));
+        assert!(max_diff(&ga, &gb) < 1e-11);
+    }
+}
+
+/// Seven joints about the given axes, each placed by `origins[i]` (xyz, rpy) in the previous link, with one
+/// inertial per link (offset and turned by its origin), limits, and a hand fixed to the last link.
+fn chain(axes: &[[f64; 3]; 7], hand: bool) -> String {
+    let mut s = String::from("<robot name=\"test arm\">\n<link name=\"base\"/>\n");
+    for (i, &[x, y, z]) in axes.iter().enumerate() {
+        let f = i as f64;
+        s += &format!(
+            "<link name=\"l{i}\"><inertial><origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/><mass value=\"{}\"/>\
+             <inertia ixx=\"{}\" ixy=\"0.001\" ixz=\"-0.002\" iyy=\"{}\" iyz=\"0.0005\" izz=\"{}\"/></inertial></link>\n",
+            0.01 * f,
+            -0.02,
+            0.05 + 0.01 * f,
+            0.1 * f,
+            -0.2,
+            0.3,
+            2.0 - 0.2 * f,
+            0.02 + 0.001 * f,
+            0.03,
+            0.025
+        );
+        let parent = if i == 0 {
+            "base".to_string()
+        } else {
+            format!("l{}", i - 1)
+        };
+        s += &format!(
+            "<joint name=\"j{i}\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"l{i}\"/>\
+             <origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/><axis xyz=\"{x} {y} {z}\"/>\
+             <limit lower=\"-2.5\" upper=\"2.5\" velocity=\"2\" effort=\"80\"/></joint>\n",
+            0.02 * f,
+            0.01,
+            0.15,
+            if i % 2 == 0 { std::f64::consts::FRAC_PI_2 } else { 0.3 },
+            0.1 * f,
+            -0.2
+        );
+    }
+    if hand {
+        s += "<link name=\"hand\"><inertial><origin xyz=\"0 0 0.04\"/><mass value=\"0.7\"/>\
+              <inertia ixx=\"0.002\" ixy=\"0\" ixz=\"0\" iyy=\"0.002\" iyz=\"0\" izz=\"0.001\"/></inertial></link>\n\
+              <joint name=\"hand_joint\" type=\"fixed\"><parent link=\"l6\"/><child link=\"hand\"/>\
+              <origin xyz=\"0 0 0.1\" rpy=\"0 0 -0.785\"/></joint>\n";
+    }
+    s + "</robot>\n"
+}
+
+const AXES: [[f64; 3]; 7] = [
+    [0.0, 0.0, 1.0],
+    [1.0, 0.0, 0.0],
+    [0.0, -1.0, 0.0],
+    [0.0, 0.0, -1.0],
+    [0.6, 0.0, 0.8],
+    [-1.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0],
+];
+
+fn rpy(r: f64, p: f64, y: f64) -> Matrix3<f64> {
+    *(Rotation3::from_axis_angle(&Vector3::z_axis(), y)
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), p)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), r))
+    .matrix()
+}
+
+#[test]
+fn joints_about_any_axis_follow_the_urdf_conventions() {
+    let m = from_urdf(&chain(&AXES, false)).unwrap();
+    let mut d = Data::new();
+    for (q, _, _) in random_states(50, 3) {
+        forward_kinematics(&m, &mut d, &q);
+        // Independently: T = Π origin_i · Rot(axis_i, q_i), nalgebra's rotations.
+        let (mut r, mut p) = (Matrix3::identity(), Vector3::zeros());
+        for i in 0..7 {
+            let f = i as f64;
+            p += r * Vector3::new(0.02 * f, 0.01, 0.15);
+            let roll = if i % 2 == 0 {
+                std::f64::consts::FRAC_PI_2
+            } else {
+                0.3
+            };
+            r *= rpy(roll, 0.1 * f, -0.2);
+            let axis = Unit::new_normalize(Vector3::from(AXES[i]));
+            r *= Rotation3::from_axis_angle(&axis, q[i]).matrix();
+            // The model's joint frame turns z onto the axis: its z column is the axis in the base frame.
+            let z = d.o_m[i].r.column(2).into_owned();
+            assert!((z - r * axis.into_inner()).norm() < 1e-12, "joint {i} axis");
+            assert!((d.o_m[i].p - p).norm() < 1e-12, "joint {i} origin");
+        }
+        // No flange offset in this file: the flange is the last link's frame.
+        assert!((d.flange.p - p).norm() < 1e-12);
+        assert!(max_diff(&d.flange.r, &r) < 1e-12);
+    }
+}
+
+#[test]
+fn gravity_is_the_gradient_of_the_potential_energy_whatever_the_axes() {
+    let m = from_urdf(&chain(&AXES, true)).unwrap();
+    let mut d = Data::new();
+    for (q, _, _) in random_states(20, 5) {
+        let g = gravity(&m, &mut d, &q);
+        for i in 0..7 {
+            let h = 1e-6;
+            let (mut a, mut b) = (q, q);
+            a[i] += h;
+            b[i] -= h;
+            let dv =
+                (potential_energy(&m, &mut d, &a) - potential_energy(&m, &mut d, &b)) / (2.0 * h);
+            assert!((g[i] - dv).abs() < 1e-6, "joint {i}: {} vs {dv}", g[i]);
+        }
+    }
+}
+
+#[test]
+fn a_link_fixed_to_the_last_one_is_merged_into_it() {
+    let bare = from_urdf(&chain(&AXES, false)).unwrap();
+    let with = from_urdf(&chain(&AXES, true)).unwrap();
+    assert!((with.links[6].mass - bare.links[6].mass - 0.7).abs() < 1e-12);
+    // The same hand as the model's payload on the flange of the bare arm (the flange is the last link
+    // there): the same dynamics.
+    let hand_frame_r = rpy(0.0, 0.0, -0.785);
+    let com = Vector3::new(0.0, 0.0, 0.1) + hand_frame_r * Vector3::new(0.0, 0.0, 0.04);
+    let inertia = hand_frame_r
+        * Matrix3::from_diagonal(&Vector3::new(0.002, 0.002, 0.001))
+        * hand_frame_r.transpose();
+    let load = PayloadDescription {
+        mass: 0.7,
+        com: com.into(),
+        inertia: InertiaEntries {
+            xx: inertia[(0, 0)],
+            xy: inertia[(0, 1)],
+            xz: inertia[(0, 2)],
+            yy: inertia[(1, 1)],
+            yz: inertia[(1, 2)],
+            zz: inertia[(2, 2)],
+        },
+    };
+    let loaded = bare.with_payload(Some(load)).unwrap();
+    let (mut a, mut b) = (Data::new(), Data::new());
+    for (q, qd, qdd) in random_states(20, 11) {
+        let (ra, rb) = (
+            rnea(&with, &mut a, &q, &qd, &qdd),
+            rnea(&loaded, &mut b, &q, &qd, &qdd),
+        );
+        assert!(max_diff(&ra, &rb) < 1e-10, "{}", max_diff(&ra, &rb));
+    }
+    // With the hand, the chain ends at the hand's frame (it does not branch).
+    let mut d = Data::new();
+    let q = Vector7::zeros();
+    forward_kinematics(&with, &mut d, &q);
+    // The URDF's link frame is the joint frame turned back off its axis.
+    let link6 = Pose {
+        r: d.o_m[6].r * with.axis_frames[6].transpose(),
+        p: d.o_m[6].p,
+    };
+    let hand = link6.compose(&Pose {
+        r: hand_frame_r,
+        p: Vector3::new(0.0, 0.0, 0.1),
+    });
+    assert!((d.flange.p - hand.p).norm() < 1e-12 && max_diff(&d.flange.r, &hand.r) < 1e-12);
+}
+
+fn error_of(text: &str, opts: &UrdfOptions) -> String {
+    match description_from_urdf(text, "arm.urdf", opts)
+        .and_then(|d| Model::from_description(d, "arm.urdf"))
+    {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn every_loader_error_names_what_is_wrong_and_where() {
+    let good = chain(&AXES, true);
+    let none = UrdfOptions::default();
+    let cases: Vec<(String, UrdfOptions, &[&str])> = vec![
+        ("<robot name=\"x\"><link".into(), none.clone(), &["arm.urdf", "not a readable URDF"]),
+        (
+            good.replace("name=\"j3\" type=\"revolute\"", "name=\"j3\" type=\"prismatic\""),
+            none.clone(),
+            &["joint j3 (line", "prismatic", "only revolute, continuous and fixed"],
+        ),
+        (
+            good.replace("<limit lower=\"-2.5\" upper=\"2.5\" velocity=\"2\" effort=\"80\"/></joint>\n<link name=\"l5\"", "</joint>\n<link name=\"l5\""),
+            none.clone(),
+            &["joint j4", "<limit>"],
+        ),
+        (
+            good.replace("</robot>", "<link name=\"other\"/><joint name=\"extra\" type=\"revolute\"><parent link=\"l2\"/><child link=\"other\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\" velocity=\"1\" effort=\"1\"/></joint></robot>"),
+            none.clone(),
+            &["link l2 (line", "branches", "--tip-link"],
+        ),
+        (
+            good.replace("<joint name=\"j6\"", "<joint name=\"j6x\" type=\"fixed\"><parent link=\"l5\"/><child link=\"l6x\"/></joint><link name=\"l6x\"/><joint name=\"j6\"")
+                .replace("<parent link=\"l5\"/><child link=\"l6\"/>", "<parent link=\"l6x\"/><child link=\"l6\"/>"),
+            none.clone(),
+            &[],
+        ),
+        (good.clone(), UrdfOptions { tip_link: Some("nowhere".into()) }, &["--tip-link", "no link nowhere"]),
+        (good.clone(), UrdfOptions { tip_link: Some("l4".into()) }, &["has 5 moving joints", "takes 7"]),
+        (
+            good.replace("<inertia ixx=\"0.002\" ixy=\"0\"", "<inertia ixx=\"-0.002\" ixy=\"0\""),
+            none.clone(),
+            &["link hand (line", "inertial", "positive semi-definite"],
+        ),
+        (
+            good.replace("<joint name=\"j2\" type=\"revolute\">", "<joint name=\"j2\" type=\"revolute\"><mimic joint=\"j1\"/>"),
+            none.clone(),
+            &["joint j2", "mimic"],
+        ),
+        (
+            good.replace("<axis xyz=\"0 -1 0\"/>", "<axis xyz=\"0 0 0\"/>"),
+            none.clone(),
+            &["joint j2", "axis"],
+        ),
+    ];
+    for (k, (text, opts, needles)) in cases.iter().enumerate() {
+        if needles.is_empty() {
+            // A fixed joint inside the chain is folded into the next placement: accepted.
+            let d = description_from_urdf(text, "arm.urdf", opts).unwrap();
+            Model::from_description(d, "arm.urdf").unwrap();
+            continue;
+        }
+        let e = error_of(text, opts);
+        for n in *needles {
+            assert!(e.contains(n), "case {k}: {e:?} lacks {n:?}");
+        }
+    }
+}
