@@ -273,3 +273,43 @@ fn a_setup_file_is_layered_under_the_flags() {
     assert!(err.contains("k_gama") && err.contains("line 2"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_urdf_model_file_gives_the_same_arm_as_the_bundled_model() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_model_urdf");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("panda_dh.urdf");
+    std::fs::write(&file, urdf::to_urdf(&Model::panda())).unwrap();
+    let q = "0.1,-0.3,0.2,-2.2,0.1,2.0,0.7";
+    let dq = "0.3,0.2,-0.4,0.5,-0.1,0.2,0.6";
+    let run = |model: Option<&str>| {
+        let mut args = vec!["model", "--q", q, "--dq", dq, "--json"];
+        if let Some(m) = model {
+            args.extend(["--model", m]);
+        }
+        let (code, out, err) = tspvc(&args);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()
+    };
+    let (bundled, from_urdf) = (run(None), run(Some(file.to_str().unwrap())));
+    // The URDF carries no TCP (the bundled model's is 0.1034 m beyond the flange): the dynamics agree, the
+    // TCP pose does not.
+    for key in ["mass_matrix", "gravity", "nonlinear", "tau"] {
+        let (a, b) = (nums(&bundled[key]), nums(&from_urdf[key]));
+        let d = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(d < 1e-9, "{key}: {d}");
+    }
+    // A URDF that is not one: the error names the file.
+    let bad = dir.join("bad.urdf");
+    std::fs::write(&bad, "<robot name=\"x\"><link").unwrap();
+    let (code, _, err) = tspvc(&["model", "--q", q, "--model", bad.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("bad.urdf") && err.contains("not a readable URDF"),
+        "{err}"
+    );
+}

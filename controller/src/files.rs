@@ -8,10 +8,19 @@ use crate::setup::{SetupError, SetupFile};
 use serde::de::DeserializeOwned;
 use std::path::Path;
 
-/// Reads and checks a TOML model file.
+/// Reads and checks a model file: a robot's URDF (`.urdf`; the chain from its root link to the end of its
+/// moving joints, [`crate::model::urdf`]) or the project's TOML model file (any other name).
 pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
+    let is_urdf = path
+        .as_ref()
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
     let (file, text) = read_text(path, |file, source| ModelError::Io { file, source })?;
-    Model::from_toml_str(&text, &file)
+    if is_urdf {
+        Model::from_urdf_str(&text, &file, &crate::model::urdf::UrdfOptions::default())
+    } else {
+        Model::from_toml_str(&text, &file)
+    }
 }
 
 /// Reads and checks a TOML file with a `[payload]` table (an end-effector load, e.g. `franka_hand.toml`).

@@ -394,6 +394,15 @@ impl Model {
         Self::from_description(desc, file)
     }
 
+    /// Reads a robot's URDF ([`urdf::description_from_urdf`]) and checks it.
+    pub fn from_urdf_str(
+        text: &str,
+        file: &str,
+        opts: &urdf::UrdfOptions,
+    ) -> Result<Model, ModelError> {
+        Self::from_description(urdf::description_from_urdf(text, file, opts)?, file)
+    }
+
     /// Checks a description and derives the model; `file` names the source in error messages.
     pub fn from_description(desc: ModelDescription, file: &str) -> Result<Model, ModelError> {
         check::validate(&desc, file)?;
