@@ -196,14 +196,7 @@ fn a_link_fixed_to_the_last_one_is_merged_into_it() {
     let load = PayloadDescription {
         mass: 0.7,
         com: com.into(),
-        inertia: InertiaEntries {
-            xx: inertia[(0, 0)],
-            xy: inertia[(0, 1)],
-            xz: inertia[(0, 2)],
-            yy: inertia[(1, 1)],
-            yz: inertia[(1, 2)],
-            zz: inertia[(2, 2)],
-        },
+        inertia: InertiaEntries::from_matrix(&inertia),
     };
     let loaded = bare.with_payload(Some(load)).unwrap();
     let (mut a, mut b) = (Data::new(), Data::new());

@@ -17,7 +17,7 @@ pub struct ModelArgs {
     /// Joint accelerations q̈ (rad/s²) for τ = RNEA(q, q̇, q̈); zero when absent.
     #[arg(long, allow_hyphen_values = true)]
     pub ddq: Option<String>,
-    /// Model file (TOML); the bundled Panda when absent.
+    /// Model file: TOML, or the robot's URDF (.urdf); the bundled Panda when absent.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Multiply every length of the model (DH a, d, TCP offset, CoM offsets).

@@ -62,7 +62,7 @@ pub struct PlanArgs {
     /// Path file (TOML with a [path] table); the paper's circle when neither this nor the setup gives one.
     #[arg(long)]
     pub path: Option<PathBuf>,
-    /// Model file (TOML) of the robot [model.file]; the bundled Panda when absent.
+    /// Model file of the robot: TOML, or its URDF (.urdf) [model.file]; the bundled Panda when absent.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Lengths of the controller's model × this [model.length_scale; default 1.05, the paper's].

@@ -1,17 +1,17 @@
 //! The checks of a model description: every value finite, limits ordered, masses positive, inertia tensors
 //! positive definite, the load and the TCP well formed. Each error names the file and the field.
 
-use super::{ModelDescription, ModelError, Origin, NJ};
+use super::{FrameDescription, ModelDescription, ModelError, NJ};
 use nalgebra::Vector3;
 
 /// A placement in exactly one form: the DH row `a`, `d`, `alpha` (with `theta_offset`), or `origin`; every
 /// value finite. The error is (field, message), the field named by `at`.
 fn check_placement(
-    (a, d, alpha): (Option<f64>, Option<f64>, Option<f64>),
-    theta_offset: f64,
-    origin: Option<&Origin>,
+    f: &FrameDescription,
     at: &dyn Fn(&str) -> String,
 ) -> Result<(), (String, String)> {
+    let (a, d, alpha, theta_offset, origin) =
+        (f.a, f.d, f.alpha, f.theta_offset, f.origin.as_ref());
     let finite = |name: &str, v: f64| {
         if v.is_finite() {
             Ok(())
@@ -101,14 +101,8 @@ pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelE
     if let Some(p) = &desc.payload {
         p.check().map_err(|(field, message)| err(field, message))?;
     }
-    let f = &desc.flange;
-    check_placement(
-        (f.a, f.d, f.alpha),
-        f.theta_offset,
-        f.origin.as_ref(),
-        &|name| format!("flange.{name}"),
-    )
-    .map_err(|(field, message)| err(field, message))?;
+    check_placement(&desc.flange, &|name| format!("flange.{name}"))
+        .map_err(|(field, message)| err(field, message))?;
     for (i, j) in desc.joint.iter().enumerate() {
         let at = |f: &str| {
             format!(
@@ -117,8 +111,7 @@ pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelE
                 j.name.as_deref().unwrap_or("unnamed")
             )
         };
-        check_placement((j.a, j.d, j.alpha), j.theta_offset, j.origin.as_ref(), &at)
-            .map_err(|(field, message)| err(field, message))?;
+        check_placement(&j.frame(), &at).map_err(|(field, message)| err(field, message))?;
         if let Some(a) = j.axis {
             let n = Vector3::from(a).norm();
             if a.iter().any(|v| !v.is_finite()) || (n - 1.0).abs() > 1e-6 {

@@ -112,30 +112,17 @@ pub struct FrameDescription {
 }
 
 impl FrameDescription {
-    /// The frame's pose in its parent (checked by the model's validation: exactly one form is given).
+    /// The frame's pose in its parent: the origin's, else the DH row's (its absent parts count as 0; the
+    /// model's validation makes sure exactly one form is given).
     pub fn pose(&self) -> Pose {
-        placement(
-            (self.a, self.d, self.alpha),
-            self.theta_offset,
-            self.origin.as_ref(),
-        )
-    }
-}
-
-/// The placement of a DH row `(a, d, alpha)` with `theta_offset`, or of a URDF origin (the DH row's parts
-/// that are absent count as 0; validation makes sure exactly one form is given).
-fn placement(
-    (a, d, alpha): (Option<f64>, Option<f64>, Option<f64>),
-    theta_offset: f64,
-    origin: Option<&Origin>,
-) -> Pose {
-    match origin {
-        Some(o) => o.pose(),
-        None => {
-            let (a, d, alpha) = (a.unwrap_or(0.0), d.unwrap_or(0.0), alpha.unwrap_or(0.0));
-            Pose {
-                r: rot_x(alpha) * rot_z(theta_offset),
-                p: dh_origin(a, d, alpha),
+        match &self.origin {
+            Some(o) => o.pose(),
+            None => {
+                let [a, d, alpha] = [self.a, self.d, self.alpha].map(|v| v.unwrap_or(0.0));
+                Pose {
+                    r: rot_x(alpha) * rot_z(self.theta_offset),
+                    p: dh_origin(a, d, alpha),
+                }
             }
         }
     }
@@ -163,6 +150,12 @@ impl InertiaEntries {
         yz: 0.0,
         zz: 0.0,
     };
+
+    /// The entries of a symmetric tensor (its upper triangle).
+    pub fn from_matrix(m: &Matrix3<f64>) -> InertiaEntries {
+        let e = |r: usize, c: usize| m[(r, c)];
+        InertiaEntries::from_array([e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2)])
+    }
 
     /// [`InertiaEntries::ZERO`], for serde defaults.
     pub fn zero() -> InertiaEntries {
@@ -252,13 +245,22 @@ pub struct JointDescription {
 }
 
 impl JointDescription {
+    /// The joint frame's placement in the previous link frame, as a fixed frame of the file.
+    pub fn frame(&self) -> FrameDescription {
+        let (a, d, alpha, origin) = (self.a, self.d, self.alpha, self.origin);
+        let theta_offset = self.theta_offset;
+        FrameDescription {
+            a,
+            d,
+            alpha,
+            theta_offset,
+            origin,
+        }
+    }
+
     /// The joint frame's placement in the previous link frame (before the joint turns).
     pub fn placement(&self) -> Pose {
-        placement(
-            (self.a, self.d, self.alpha),
-            self.theta_offset,
-            self.origin.as_ref(),
-        )
+        self.frame().pose()
     }
 
     /// The unit axis the joint turns about, in its joint frame (+z when the file gives none).

@@ -315,14 +315,7 @@ pub fn description_from_urdf(
             dtau_max: None,
             mass: link.mass,
             com: link.com.into(),
-            inertia: InertiaEntries {
-                xx: i[(0, 0)],
-                xy: i[(0, 1)],
-                xz: i[(0, 2)],
-                yy: i[(1, 1)],
-                yz: i[(1, 2)],
-                zz: i[(2, 2)],
-            },
+            inertia: InertiaEntries::from_matrix(i),
             friction: None,
         });
     }
