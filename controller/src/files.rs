@@ -2,6 +2,7 @@
 //! in the crate is maths on values; callers that have no files (an FMU with its resources, a test) use the
 //! `from_toml_str` functions these wrap.
 
+use crate::model::urdf::{UrdfOptions, UrdfOverlay};
 use crate::model::{Model, ModelError, PayloadDescription};
 use crate::path::{PathDescription, PathError};
 use crate::setup::{SetupError, SetupFile};
@@ -9,15 +10,24 @@ use serde::de::DeserializeOwned;
 use std::path::Path;
 
 /// Reads and checks a model file: a robot's URDF (`.urdf`; the chain from its root link to the end of its
-/// moving joints, [`crate::model::urdf`]) or the project's TOML model file (any other name).
+/// moving joints, [`crate::model::urdf`]), a TOML file with a `urdf` key (a URDF and what it lacks,
+/// [`UrdfOverlay`]) or the project's TOML model file.
 pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
     let is_urdf = path
         .as_ref()
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("urdf"));
+    let folder = path.as_ref().parent().map(Path::to_path_buf);
     let (file, text) = read_text(path, |file, source| ModelError::Io { file, source })?;
     if is_urdf {
-        Model::from_urdf_str(&text, &file, &crate::model::urdf::UrdfOptions::default())
+        Model::from_urdf_str(&text, &file, &UrdfOptions::default())
+    } else if UrdfOverlay::is_overlay(&text) {
+        // A model file for a URDF: the URDF relative to it, then what the file adds.
+        let overlay = UrdfOverlay::from_toml_str(&text, &file)?;
+        let urdf = folder.unwrap_or_default().join(&overlay.urdf);
+        let (urdf_file, urdf_text) =
+            read_text(&urdf, |file, source| ModelError::Io { file, source })?;
+        Model::from_description(overlay.apply(&urdf_text, &urdf_file, &file)?, &file)
     } else {
         Model::from_toml_str(&text, &file)
     }

@@ -259,8 +259,8 @@ fn every_loader_error_names_what_is_wrong_and_where() {
             none.clone(),
             &[],
         ),
-        (good.clone(), UrdfOptions { tip_link: Some("nowhere".into()) }, &["--tip-link", "no link nowhere"]),
-        (good.clone(), UrdfOptions { tip_link: Some("l4".into()) }, &["has 5 moving joints", "takes 7"]),
+        (good.clone(), UrdfOptions { tip_link: Some("nowhere".into()), ..Default::default() }, &["--tip-link", "no link nowhere"]),
+        (good.clone(), UrdfOptions { tip_link: Some("l4".into()), ..Default::default() }, &["has 5 moving joints", "takes 7"]),
         (
             good.replace("<inertia ixx=\"0.002\" ixy=\"0\"", "<inertia ixx=\"-0.002\" ixy=\"0\""),
             none.clone(),
@@ -289,4 +289,80 @@ fn every_loader_error_names_what_is_wrong_and_where() {
             assert!(e.contains(n), "case {k}: {e:?} lacks {n:?}");
         }
     }
+}
+
+#[test]
+fn the_tcp_can_be_a_frame_fixed_to_the_last_link() {
+    // A TCP frame 0.1 m beyond the hand along its z axis, turned about it, and a second link on the hand
+    // (so the chain branches there and the flange stays the hand).
+    let text = chain(&AXES, true).replace(
+        "</robot>",
+        "<link name=\"tcp\"/><joint name=\"tcp_joint\" type=\"fixed\"><parent link=\"hand\"/><child link=\"tcp\"/>\
+         <origin xyz=\"0 0 0.1\" rpy=\"0 0 0.3\"/></joint>\
+         <link name=\"camera\"/><joint name=\"camera_joint\" type=\"fixed\"><parent link=\"hand\"/><child link=\"camera\"/>\
+         <origin xyz=\"0.05 0 0\"/></joint></robot>",
+    );
+    let opts = UrdfOptions {
+        tcp_frame: Some("tcp".into()),
+        ..Default::default()
+    };
+    let m = Model::from_urdf_str(&text, "t.urdf", &opts).unwrap();
+    let t = m.tcp_in_flange();
+    assert!(
+        (t.p - Vector3::new(0.0, 0.0, 0.1)).norm() < 1e-12,
+        "{:?}",
+        t.p
+    );
+    assert!(max_diff(&t.r, &rpy(0.0, 0.0, 0.3)) < 1e-12);
+    let opts = UrdfOptions {
+        tcp_frame: Some("l3".into()),
+        ..Default::default()
+    };
+    let e = Model::from_urdf_str(&text, "t.urdf", &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tcp_frame") && e.contains("l3") && e.contains("not a link fixed"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_overlay_adds_what_the_urdf_lacks_and_names_what_it_does_not_know() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("urdf_overlay");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("arm.urdf"), chain(&AXES, true)).unwrap();
+    let overlay = "urdf = \"arm.urdf\"\nname = \"my arm\"\ntcp_offset = 0.05\nready = [0, 0.1, 0, 0.2, 0, 0.3, 0]\n\
+                   [[joint]]\nname = \"j3\"\nqdd_max = 12.0\ndtau_max = 900.0\nqd_max = 1.5\n";
+    std::fs::write(dir.join("arm.toml"), overlay).unwrap();
+    let m = tspvc_controller::files::read_model(dir.join("arm.toml")).unwrap();
+    assert_eq!(m.name, "my arm");
+    assert_eq!(
+        (
+            m.limits.qdd_max[3],
+            m.limits.dtau_max[3],
+            m.limits.qd_max[3]
+        ),
+        (12.0, 900.0, 1.5)
+    );
+    assert!(m.limits.qdd_max[2].is_infinite());
+    assert_eq!(m.ready[3], 0.2);
+    assert_eq!(m.description.tcp_offset, 0.05);
+    std::fs::write(
+        dir.join("bad.toml"),
+        "urdf = \"arm.urdf\"\n[[joint]]\nname = \"j9\"\nqdd_max = 1.0\n",
+    )
+    .unwrap();
+    let e = tspvc_controller::files::read_model(dir.join("bad.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bad.toml") && e.contains("joint j9") && e.contains("j0, j1"),
+        "{e}"
+    );
+    std::fs::write(dir.join("missing.toml"), "urdf = \"nowhere.urdf\"\n").unwrap();
+    let e = tspvc_controller::files::read_model(dir.join("missing.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nowhere.urdf"), "{e}");
 }

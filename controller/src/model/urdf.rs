@@ -25,6 +25,143 @@ pub struct UrdfOptions {
     /// The link whose frame is the flange; when absent, the end of the chain of moving joints followed on
     /// through fixed joints as long as it does not branch.
     pub tip_link: Option<String>,
+    /// A link fixed to the last moving link whose frame is the TCP (e.g. a hand's `..._tcp` frame); the
+    /// flange's frame when absent.
+    pub tcp_frame: Option<String>,
+}
+
+/// A model file for a URDF: the URDF's path and what a URDF does not hold. It is a TOML model file with a
+/// `urdf` key:
+///
+/// ```toml
+/// urdf = "xarm7.urdf"          # relative to this file
+/// tip_link = "link7"            # optional (UrdfOptions)
+/// tcp_frame = "link_tcp"        # optional (UrdfOptions)
+/// tcp_offset = 0.05             # optional: along the TCP frame's z axis (m)
+/// ready = [0, 0, 0, 1, 0, 1, 0] # optional: the ready pose
+/// gravity = [0, 0, -9.81]       # optional
+/// [payload]                     # optional: a load on the flange, as in a model file
+/// [[joint]]                     # optional, per joint by its URDF name: what URDF lacks
+/// name = "joint1"
+/// qdd_max = 10.0
+/// dtau_max = 1000.0
+/// friction = { phi1 = 0.5, phi2 = 5.0, phi3 = 0.1 }
+/// ```
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UrdfOverlay {
+    pub urdf: String,
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub tip_link: Option<String>,
+    #[serde(default)]
+    pub tcp_frame: Option<String>,
+    #[serde(default)]
+    pub tcp_offset: f64,
+    #[serde(default)]
+    pub gravity: Option<[f64; 3]>,
+    #[serde(default)]
+    pub ready: Option<Vec<f64>>,
+    #[serde(default)]
+    pub payload: Option<super::PayloadDescription>,
+    #[serde(default)]
+    pub joint: Vec<JointOverlay>,
+}
+
+/// What an overlay adds to (or changes in) one joint of the URDF, found by its name.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointOverlay {
+    pub name: String,
+    #[serde(default)]
+    pub qdd_max: Option<f64>,
+    #[serde(default)]
+    pub dtau_max: Option<f64>,
+    #[serde(default)]
+    pub friction: Option<super::FrictionEntries>,
+    /// Replace the URDF's limits.
+    #[serde(default)]
+    pub q_min: Option<f64>,
+    #[serde(default)]
+    pub q_max: Option<f64>,
+    #[serde(default)]
+    pub qd_max: Option<f64>,
+    #[serde(default)]
+    pub tau_max: Option<f64>,
+}
+
+impl UrdfOverlay {
+    /// Whether a TOML text is an overlay (it has a top-level `urdf` key).
+    pub fn is_overlay(text: &str) -> bool {
+        toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("urdf"))
+    }
+
+    /// Parses an overlay; `file` names it in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<UrdfOverlay, ModelError> {
+        toml::from_str(text).map_err(|e| ModelError::Parse {
+            file: file.to_string(),
+            message: e.to_string().trim_end().replace('\n', " | "),
+        })
+    }
+
+    /// The model description of the URDF `urdf_text` (read from `urdf_file`) with this overlay applied;
+    /// `file` names the overlay in errors.
+    pub fn apply(
+        &self,
+        urdf_text: &str,
+        urdf_file: &str,
+        file: &str,
+    ) -> Result<ModelDescription, ModelError> {
+        let opts = UrdfOptions {
+            tip_link: self.tip_link.clone(),
+            tcp_frame: self.tcp_frame.clone(),
+        };
+        let mut d = description_from_urdf(urdf_text, urdf_file, &opts)?;
+        if let Some(n) = &self.name {
+            d.name = n.clone();
+        }
+        if let Some(g) = self.gravity {
+            d.gravity = g;
+        }
+        if self.tcp_offset != 0.0 {
+            // Along the TCP frame's z axis: the flange's when no TCP frame is named.
+            match &mut d.tcp {
+                None => d.tcp_offset = self.tcp_offset,
+                Some(t) => {
+                    let p = t.pose();
+                    t.position = (p.p + p.r.column(2) * self.tcp_offset).into();
+                }
+            }
+        }
+        d.ready = self.ready.clone().or(d.ready);
+        d.payload = self.payload.or(d.payload);
+        for o in &self.joint {
+            let Some(j) = d
+                .joint
+                .iter_mut()
+                .find(|j| j.name.as_deref() == Some(o.name.as_str()))
+            else {
+                let names: Vec<&str> = d.joint.iter().filter_map(|j| j.name.as_deref()).collect();
+                return Err(invalid(
+                    file,
+                    &format!("joint {}", o.name),
+                    format!(
+                        "the URDF's chain has no such joint (it has {})",
+                        names.join(", ")
+                    ),
+                ));
+            };
+            j.qdd_max = o.qdd_max.or(j.qdd_max);
+            j.dtau_max = o.dtau_max.or(j.dtau_max);
+            j.friction = o.friction.or(j.friction);
+            j.q_min = o.q_min.unwrap_or(j.q_min);
+            j.q_max = o.q_max.unwrap_or(j.q_max);
+            j.qd_max = o.qd_max.unwrap_or(j.qd_max);
+            j.tau_max = o.tau_max.unwrap_or(j.tau_max);
+        }
+        Ok(d)
+    }
 }
 
 /// Continuous joints have no position limits; the model takes ±this (rad).
@@ -98,21 +235,22 @@ pub fn description_from_urdf(
             ))
         }
     };
-    for j in &robot.joints {
-        if j.mimic.is_some() {
-            return Err(err(
-                "joint",
-                &j.name,
-                "mimic joints are not supported".into(),
-            ));
-        }
-    }
     let moving = |j: &urdf_rs::Joint| {
         matches!(
             j.joint_type,
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous
         )
     };
+    // A mimic joint moves with another: not a joint of its own. (One fixed in place is a fixed joint.)
+    for j in &robot.joints {
+        if j.mimic.is_some() && j.joint_type != urdf_rs::JointType::Fixed {
+            return Err(err(
+                "joint",
+                &j.name,
+                "mimic joints are not supported (fix it in place with type=\"fixed\")".into(),
+            ));
+        }
+    }
     // The links below `l` that a moving joint reaches, with the joint that leads there.
     fn carries_moving(
         l: &str,
@@ -240,6 +378,8 @@ pub fn description_from_urdf(
     };
     let mut joints = Vec::with_capacity(NJ);
     let mut fixed = Pose::default();
+    // The links of the last moving body, with their poses in its child link's frame (for the TCP frame).
+    let mut last_body: Vec<(String, Pose)> = Vec::new();
     for j in &path {
         if !moving(j) {
             fixed = fixed.compose(&origin_pose(&j.origin));
@@ -261,7 +401,8 @@ pub fn description_from_urdf(
             com: Vector3::zeros(),
             inertia: Matrix3::zeros(),
         };
-        for (name, pose) in body(&j.child.link)? {
+        last_body = body(&j.child.link)?;
+        for (name, pose) in &last_body {
             let name = name.as_str();
             let l = links[name];
             let i = &l.inertial;
@@ -319,11 +460,36 @@ pub fn description_from_urdf(
             friction: None,
         });
     }
+    // `fixed` is now the flange (the tip link) in the last moving body's frame.
+    let tcp = match &opts.tcp_frame {
+        None => None,
+        Some(t) => {
+            let Some((_, at)) = last_body.iter().find(|(l, _)| l == t) else {
+                return Err(invalid(
+                    file,
+                    "tcp_frame",
+                    format!(
+                        "{t} is not a link fixed to the last moving link {}",
+                        path_end(&path)
+                    ),
+                ));
+            };
+            let inv = Pose {
+                r: fixed.r.transpose(),
+                p: -(fixed.r.transpose() * fixed.p),
+            };
+            let in_flange = inv.compose(at);
+            Some(super::TcpDescription {
+                position: in_flange.p.into(),
+                rpy: rpy_of(&in_flange.r),
+            })
+        }
+    };
     Ok(ModelDescription {
         name: robot.name.clone(),
         gravity: [0.0, 0.0, -9.81],
         tcp_offset: 0.0,
-        tcp: None,
+        tcp,
         payload: None,
         flange: FrameDescription {
             origin: Some(pose_origin(&fixed)),
@@ -332,6 +498,14 @@ pub fn description_from_urdf(
         ready: None,
         joint: joints,
     })
+}
+
+/// The child link of the last moving joint of a path.
+fn path_end(path: &[&urdf_rs::Joint]) -> String {
+    path.iter()
+        .rev()
+        .find(|j| j.joint_type != urdf_rs::JointType::Fixed)
+        .map_or_else(String::new, |j| j.child.link.clone())
 }
 
 fn invalid(file: &str, field: &str, message: String) -> ModelError {
@@ -389,7 +563,10 @@ fn line_of(text: &str, tag: &str, name: &str) -> Option<usize> {
         let start = from + k;
         let end = text[start..].find('>').map_or(text.len(), |e| start + e);
         let head = &text[start..end];
-        if head.contains(&format!("name=\"{name}\"")) || head.contains(&format!("name='{name}'")) {
+        let named =
+            head.contains(&format!("name=\"{name}\"")) || head.contains(&format!("name='{name}'"));
+        // A robot's <joint> has a type; the <joint name=...> inside a <transmission> has none.
+        if named && (tag != "joint" || head.contains("type=")) {
             return Some(text[..start].matches('\n').count() + 1);
         }
         from = start + open.len();
@@ -403,7 +580,8 @@ fn line_of(text: &str, tag: &str, name: &str) -> Option<usize> {
 /// model, not a link).
 pub fn to_urdf(model: &Model) -> String {
     let names = model.joint_names();
-    let link_name = |i: usize| format!("{}_link", names[i]);
+    let links = link_names(model);
+    let link_name = |i: usize| links[i].clone();
     let mut s = String::new();
     let _ = writeln!(s, "<?xml version=\"1.0\"?>");
     let _ = writeln!(s, "<robot name=\"{}\">", xml_escape(&model.name));
@@ -472,17 +650,29 @@ pub fn to_urdf(model: &Model) -> String {
             lim.tau_max[i].min(-lim.tau_min[i])
         );
     }
-    let _ = writeln!(s, "  <link name=\"flange\"/>");
+    let _ = writeln!(s, "  <link name=\"{}\"/>", xml_escape(&links[NJ]));
     let _ = writeln!(
         s,
-        "  <joint name=\"flange_joint\" type=\"fixed\"><parent link=\"{}\"/><child link=\"flange\"/>\
+        "  <joint name=\"flange_joint\" type=\"fixed\"><parent link=\"{}\"/><child link=\"{}\"/>\
          <origin xyz=\"{}\" rpy=\"{}\"/></joint>",
         xml_escape(&link_name(NJ - 1)),
+        xml_escape(&links[NJ]),
         v(&model.flange.p),
         rpy(&model.flange.r)
     );
     let _ = writeln!(s, "</robot>");
     s
+}
+
+/// The links [`to_urdf`] writes besides `base`: one per joint frame (`<joint name>_link`), then `flange`.
+pub fn link_names(model: &Model) -> Vec<String> {
+    let mut v: Vec<String> = model
+        .joint_names()
+        .iter()
+        .map(|n| format!("{n}_link"))
+        .collect();
+    v.push("flange".into());
+    v
 }
 
 fn xml_escape(s: &str) -> String {
