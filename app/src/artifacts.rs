@@ -5,7 +5,7 @@ use crate::plots::{path_figure, signals_figure, PathRun};
 use crate::study::StudyResult;
 use std::path::{Path, PathBuf};
 use tspvc_controller::controller::Phase;
-use tspvc_controller::model::{Limits, NJ};
+use tspvc_controller::model::{Limits, Model, NJ};
 use tspvc_controller::paper::SCENARIOS;
 use tspvc_controller::path::PosePath;
 use tspvc_plant_sim::parallel::parallel_map;
@@ -28,13 +28,17 @@ pub(crate) fn err(path: &Path, e: impl std::fmt::Display) -> ArtifactError {
     }
 }
 
-/// Writes every tick of a run to an MCAP file.
+/// Writes every tick of a run to an MCAP file, with `robot` drawn (its URDF on `/robot_description`, its
+/// links on `/tf`).
 pub fn write_mcap(
     path: &Path,
     records: &[TickRecord],
     events: &[RunEvent],
+    robot: &Model,
 ) -> Result<(), ArtifactError> {
-    let mut rec = TickRecorder::create(path).map_err(|e| err(path, e))?;
+    let mut rec = TickRecorder::create(path)
+        .and_then(|r| r.with_robot(robot))
+        .map_err(|e| err(path, e))?;
     for r in records {
         rec.write_tick(r).map_err(|e| err(path, e))?;
     }
@@ -104,10 +108,11 @@ pub(crate) fn write_run_files(
     stem: &str,
     title: &str,
     o: &RunOutcome,
-    limits: &Limits,
+    robot: &Model,
 ) -> Result<Vec<String>, ArtifactError> {
+    let limits = &robot.limits;
     let mcap = out.join(format!("{stem}.mcap"));
-    write_mcap(&mcap, &o.records, &o.events)?;
+    write_mcap(&mcap, &o.records, &o.events, robot)?;
     let mut files = vec![rel(out, &mcap)];
     let signals = write_signals(
         &out.join(format!("{stem}_signals")),
@@ -126,7 +131,6 @@ pub fn write_study_files(
     threads: usize,
 ) -> Result<(), ArtifactError> {
     std::fs::create_dir_all(out).map_err(|e| err(out, e))?;
-    let limits = result.plan.model.limits;
     let reference = reference_xy(result.plan.path.as_ref());
     // (scenario, run index) jobs; each writes its MCAP file and its signals plot.
     let jobs: Vec<(usize, usize)> = result
@@ -137,6 +141,7 @@ pub fn write_study_files(
         .collect();
     let outcomes = &result.outcomes;
     let json = &result.json;
+    let nominal = &result.nominal;
     let written = parallel_map(
         &jobs,
         threads,
@@ -150,7 +155,7 @@ pub fn write_study_files(
                 r.controller,
                 if r.pvc { " + PVC" } else { "" }
             );
-            write_run_files(out, &stem, &title, o, &limits)
+            write_run_files(out, &stem, &title, o, nominal)
         },
     );
     for (&(si, ri), files) in jobs.iter().zip(written) {

@@ -29,8 +29,11 @@ pub fn scenario_table(index: usize, sc: &ScenarioJson) -> String {
     let roman = ["I", "II"].get(index).copied().unwrap_or("?");
     let _ = writeln!(
         s,
-        "Table {roman}: {} (T_nom = {:.4} s, paper {:.3} s). Each cell: ours (paper).\n",
-        sc.name, sc.t_nom, sc.t_nom_paper
+        "Table {roman}: {} (T_nom = {:.4} s{}). Each cell: ours (paper).\n",
+        sc.name,
+        sc.t_nom,
+        sc.t_nom_paper
+            .map_or(String::new(), |t| format!(", paper {t:.3} s"))
     );
     let _ = writeln!(
         s,

@@ -9,6 +9,7 @@ use std::time::Instant;
 use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::model::Model;
 use tspvc_controller::paper::{self, published_row, PaperRow, SCENARIOS};
+use tspvc_controller::path::PathDescription;
 use tspvc_controller::plan::{Plan, PlanConfig, PlanError};
 use tspvc_plant_sim::parallel::parallel_map;
 use tspvc_plant_sim::plant::PlantConfig;
@@ -43,6 +44,10 @@ pub struct StudyOptions {
     /// The robot's limits (`tspvc study --robot-limits`): the plant's torque-rate limiter and safety stop
     /// on every run, and the PVC runs with the torque-rate and velocity bounds.
     pub robot_limits: bool,
+    /// Another robot than the bundled Panda (`--model`), and another path than the paper's circle
+    /// (`--path`): the same scenarios and runs; the paper's published numbers are then left out.
+    pub robot: Option<Model>,
+    pub path: Option<PathDescription>,
 }
 
 impl Default for StudyOptions {
@@ -55,6 +60,8 @@ impl Default for StudyOptions {
             lookahead_ticks: ControllerConfig::default().lookahead_ticks,
             payload: None,
             robot_limits: false,
+            robot: None,
+            path: None,
         }
     }
 }
@@ -115,8 +122,9 @@ pub struct ScenarioJson {
     pub plant_mass_scale: f64,
     #[serde(rename = "T_nom")]
     pub t_nom: f64,
+    /// The paper's T_nom (null for another robot or path).
     #[serde(rename = "T_nom_paper")]
-    pub t_nom_paper: f64,
+    pub t_nom_paper: Option<f64>,
     pub runs: Vec<RunJson>,
     /// Controllers 1–3 with the robust PVC, at the k_γ of the paper-PVC runs (not recorded).
     pub robust_runs: Vec<RunJson>,
@@ -189,6 +197,8 @@ pub struct StudyJson {
 pub struct StudyResult {
     pub json: StudyJson,
     pub plan: Arc<Plan>,
+    /// The robot without the controller model's errors (its MCAP files draw it).
+    pub nominal: Model,
     pub outcomes: Vec<Vec<RunOutcome>>,
 }
 
@@ -211,9 +221,19 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, JobError> {
         opts.job.say("with the robot's limits: the plant's torque-rate limiter and safety stop on every run, the PVC runs with the torque-rate and velocity bounds",
         );
     }
-    let nominal = Model::panda()
-        .with_payload(opts.payload)
-        .map_err(PlanError::from)?;
+    let paper_setup = opts.robot.is_none() && opts.path.is_none();
+    let nominal = match &opts.robot {
+        Some(m) => m.with_payload(opts.payload.or(m.payload().copied())),
+        None => Model::panda().with_payload(opts.payload),
+    }
+    .map_err(PlanError::from)?;
+    if !paper_setup {
+        opts.job.say(&format!(
+            "{} on {}: the paper's scenarios; its published numbers are for the Panda on its circle and are left out",
+            nominal.name,
+            if opts.path.is_some() { "the given path" } else { "the paper's circle" }
+        ));
+    }
     if let Some(p) = &opts.payload {
         opts.job.say(&format!(
                 "with an end-effector load of {} kg at ({}, {}, {}) m (flange frame), in the model and on the plant",
@@ -221,18 +241,28 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, JobError> {
             ),
         );
     }
-    opts.job
-        .say("planning the paper's circle on the controller model (lengths x 1.05) ...");
+    opts.job.say(&format!(
+        "planning {} on the controller model (lengths x 1.05) ...",
+        if opts.path.is_some() {
+            "the path"
+        } else {
+            "the paper's circle"
+        }
+    ));
     let model = paper::controller_model(&nominal).map_err(PlanError::from)?;
-    let (plan, timings) = crate::timing::timed_plan(|done| {
-        Plan::new_observed(model, paper::circle(), opts.plan.clone(), done)
-    });
+    let path = opts.path.clone().unwrap_or_else(paper::circle);
+    let (plan, timings) =
+        crate::timing::timed_plan(|done| Plan::new_observed(model, path, opts.plan.clone(), done));
     let plan = Arc::new(plan?);
     let t_plan = t_start.elapsed().as_secs_f64();
     opts.job.say(&format!(
-        "  T_nom = {:.4} s (paper {} s); IK {:.2} ms, coefficients {:.2} ms, TOPP {:.2} ms",
+        "  T_nom = {:.4} s{}; IK {:.2} ms, coefficients {:.2} ms, TOPP {:.2} ms",
         plan.t_nom(),
-        paper::T_NOM,
+        if paper_setup {
+            format!(" (paper {} s)", paper::T_NOM)
+        } else {
+            String::new()
+        },
         timings.ik * 1e3,
         timings.coefficients * 1e3,
         timings.topp * 1e3
@@ -338,7 +368,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, JobError> {
             model_length_scale: sc.model_length_scale,
             plant_mass_scale: sc.plant_mass_scale,
             t_nom: plan.t_nom(),
-            t_nom_paper: paper::T_NOM,
+            t_nom_paper: paper_setup.then_some(paper::T_NOM),
             runs: Vec::new(),
             robust_runs: Vec::new(),
             files: Vec::new(),
@@ -350,7 +380,10 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, JobError> {
             pvc_mode: mode,
             ..study_controller(c, pvc, Some(k))
         };
-        let j = run_json(&o.metrics, &cfg, si, tuned_k);
+        let mut j = run_json(&o.metrics, &cfg, si, tuned_k);
+        if !paper_setup {
+            j.paper = None;
+        }
         if mode == PvcMode::Robust {
             scenarios[si].robust_runs.push(j);
         } else {
@@ -386,6 +419,7 @@ pub fn run_study(opts: &StudyOptions) -> Result<StudyResult, JobError> {
             timings: StudyTimings::since(t_start, [t_plan, t_tune, t_runs]),
         },
         plan,
+        nominal,
         outcomes,
     })
 }

@@ -11,7 +11,8 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod bench;
-pub mod cdr;
+/// CDR lives in the recorder (the MCAP files carry ROS 2 messages too); re-exported for the nodes.
+pub use tspvc_record::cdr;
 pub mod error;
 pub mod msgs;
 pub mod nodes;

@@ -25,6 +25,7 @@
 //! time of every message is the record's `time` in nanoseconds; the JSON `timestamp` is the same instant as
 //! `{sec, nsec}`.
 
+pub mod cdr;
 pub mod diagnostics;
 mod error;
 pub mod foxglove;
@@ -61,6 +62,8 @@ pub const TOPIC_TCP_MEASURED: &str = "/tspvc/tcp_measured";
 pub const TOPIC_DIAGNOSTICS: &str = "/tspvc/diagnostics";
 /// Frame transforms for Foxglove's 3D panel.
 pub const TOPIC_TF: &str = "/tf";
+/// The robot's URDF (`std_msgs/msg/String`, CDR), as ROS 2's robot_state_publisher publishes it.
+pub const TOPIC_ROBOT_DESCRIPTION: &str = "/robot_description";
 /// Events of a run (the load identification, a safety stop), as Foxglove log messages; only in files that
 /// have one.
 pub const TOPIC_EVENTS: &str = "/tspvc/events";

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
+use tspvc_controller::model::{forward_kinematics, urdf, Data, Model};
 use tspvc_plant_sim::run::TickRecord;
 
 /// The project's channels registered on a [`McapRecorder`], and a reused serialisation buffer.
@@ -102,6 +103,19 @@ impl TickChannels {
     }
 }
 
+/// The arm for a viewer (Foxglove's 3D panel): the model as URDF on `/robot_description`, once, as ROS 2
+/// publishes it (`std_msgs/msg/String`, CDR), and every tick the pose of each link of that URDF on `/tf`.
+#[derive(Debug)]
+struct Robot {
+    model: Model,
+    data: Data,
+    /// The URDF's link frames (`urdf::link_names`): one per joint, then the flange.
+    links: Vec<String>,
+}
+
+/// The ROS 2 message definition of `std_msgs/msg/String`.
+const STRING_MSG: &str = "string data\n";
+
 /// A [`McapRecorder`] with the tick channels registered.
 #[derive(Debug)]
 pub struct TickRecorder {
@@ -109,6 +123,7 @@ pub struct TickRecorder {
     channels: TickChannels,
     /// `/tspvc/events`, registered with the first event.
     events: Option<ChannelId>,
+    robot: Option<Robot>,
 }
 
 impl TickRecorder {
@@ -132,7 +147,30 @@ impl TickRecorder {
             recorder,
             channels,
             events: None,
+            robot: None,
         })
+    }
+
+    /// Draws `model` too: writes its URDF ([`urdf::to_urdf`]) on `/robot_description` (log time 0) and, with
+    /// every tick, the pose of each of its links in the base frame on `/tf`, from the tick's joint positions.
+    pub fn with_robot(mut self, model: &Model) -> Result<Self, RecorderError> {
+        let schema = Schema {
+            name: "std_msgs/msg/String",
+            encoding: SCHEMA_ENCODING_ROS2MSG,
+            data: STRING_MSG.as_bytes(),
+        };
+        let ch =
+            self.recorder
+                .add_channel(TOPIC_ROBOT_DESCRIPTION, schema, MESSAGE_ENCODING_CDR)?;
+        let mut w = crate::cdr::CdrWriter::new();
+        w.string(&urdf::to_urdf(model));
+        self.recorder.write(ch, 0, 0, w.bytes())?;
+        self.robot = Some(Robot {
+            model: model.clone(),
+            data: Data::new(),
+            links: urdf::link_names(model),
+        });
+        Ok(self)
     }
 
     /// Writes an event of the run at `time` (s) on `/tspvc/events` as a Foxglove `Log` message (`level`: 2
@@ -170,9 +208,21 @@ impl TickRecorder {
         self.recorder.write(ch, ns, ns, &buf)
     }
 
-    /// Writes one tick (seven messages).
+    /// Writes one tick (seven messages; with [`TickRecorder::with_robot`] one more `/tf` per link).
     pub fn write_tick(&mut self, r: &TickRecord) -> Result<(), RecorderError> {
-        self.channels.write_tick(&mut self.recorder, r)
+        self.channels.write_tick(&mut self.recorder, r)?;
+        if let Some(robot) = &mut self.robot {
+            forward_kinematics(&robot.model, &mut robot.data, &r.q);
+            let ns = time_to_ns(r.time);
+            let frames = robot.data.o_m.iter().chain([&robot.data.flange]);
+            for (link, pose) in robot.links.iter().zip(frames) {
+                let tf = FrameTransformMsg::new(ns, FRAME_BASE, link, &pose.p, quat(&pose.r));
+                let tf_channel = self.channels.tf;
+                self.channels
+                    .put(&mut self.recorder, tf_channel, TOPIC_TF, ns, &tf)?;
+            }
+        }
+        Ok(())
     }
 
     /// The tick channels' ids.

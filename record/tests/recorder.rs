@@ -487,3 +487,53 @@ fn time_conversion() {
     assert_eq!(time_to_ns(1.5), 1_500_000_000);
     assert_eq!(time_to_ns(0.017), 17_000_000);
 }
+
+#[test]
+fn a_recording_with_the_robot_carries_its_urdf_and_a_transform_per_link() {
+    use tspvc_controller::model::{forward_kinematics, urdf, Data, Model};
+    let model = Model::panda();
+    let path = out_dir().join("robot.mcap");
+    let mut rec = TickRecorder::create(&path)
+        .unwrap()
+        .with_robot(&model)
+        .unwrap();
+    for i in 0..N {
+        rec.write_tick(&tick(i)).unwrap();
+    }
+    rec.finish().unwrap();
+    let all = messages(&std::fs::read(&path).unwrap());
+    // /robot_description: one std_msgs/String (CDR) at t = 0 whose URDF is the model's arm.
+    let desc: Vec<_> = all
+        .iter()
+        .filter(|m| m.0 == TOPIC_ROBOT_DESCRIPTION)
+        .collect();
+    assert_eq!(desc.len(), 1);
+    assert_eq!(desc[0].1, 0);
+    let mut r = cdr::CdrReader::new(&desc[0].4).unwrap();
+    let text = r.string("data").unwrap();
+    r.finish().unwrap();
+    let read = Model::from_urdf_str(&text, "robot_description", &Default::default()).unwrap();
+    assert_eq!(read.joint_names(), model.joint_names());
+    // /tf: the two TCP frames and the 7 links + flange each tick, each link at its forward kinematics.
+    let tf: Vec<Value> = all
+        .iter()
+        .filter(|m| m.0 == TOPIC_TF)
+        .map(|m| serde_json::from_slice(&m.4).unwrap())
+        .collect();
+    let links = urdf::link_names(&model);
+    assert_eq!(tf.len(), N * (2 + links.len()));
+    let mut d = Data::new();
+    forward_kinematics(&model, &mut d, &tick(0).q);
+    for (k, link) in links.iter().enumerate() {
+        let m = tf
+            .iter()
+            .find(|m| m["child_frame_id"] == link.as_str())
+            .unwrap_or_else(|| panic!("no transform of {link}"));
+        assert_eq!(m["parent_frame_id"], FRAME_BASE);
+        let p = if k < 7 { d.o_m[k].p } else { d.flange.p };
+        let t = &m["translation"];
+        for (axis, want) in ["x", "y", "z"].iter().zip(p.iter()) {
+            assert_close(&t[axis], *want);
+        }
+    }
+}

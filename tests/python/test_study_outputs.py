@@ -63,21 +63,41 @@ def test_every_mcap_file_reads_back_with_every_channel(study_dir: Path):
             reader = make_reader(fh)
             summary = reader.get_summary()
             channels = {c.topic: c for c in summary.channels.values()}
-            assert set(channels) == set(TICK_TOPICS), name
+            assert set(channels) == set(TICK_TOPICS) | {"/robot_description"}, name
+            rd = channels["/robot_description"]
+            rd_schema = summary.schemas[rd.schema_id]
+            assert (rd_schema.name, rd_schema.encoding, rd.message_encoding) == (
+                "std_msgs/msg/String",
+                "ros2msg",
+                "cdr",
+            )
             for topic, schema_name in TICK_TOPICS.items():
                 ch = channels[topic]
                 schema = summary.schemas[ch.schema_id]
                 assert schema.name == schema_name and schema.encoding == "jsonschema" and ch.message_encoding == "json"
                 json.loads(schema.data)  # the schema is JSON
-            counts = {t: 0 for t in TICK_TOPICS}
+            counts = {t: 0 for t in [*TICK_TOPICS, "/robot_description"]}
             last = {}
+            links = set()
             for schema, channel, message in reader.iter_messages():
                 counts[channel.topic] += 1
                 last[channel.topic] = message
+                if channel.topic == "/tf":
+                    links.add(json.loads(message.data)["child_frame_id"])
             ticks = counts["/tspvc/joint_states"]
             assert ticks > 500, name
+            # /tf: the two TCP frames and the arm's 7 links and flange every tick.
             for topic in TICK_TOPICS:
-                assert counts[topic] == (2 * ticks if topic == "/tf" else ticks), (name, topic, counts)
+                assert counts[topic] == (10 * ticks if topic == "/tf" else ticks), (name, topic, counts)
+            assert counts["/robot_description"] == 1
+            # The URDF (a CDR string: 4-byte header, uint32 length with the NUL, the bytes) names every link.
+            data = last["/robot_description"].data
+            n = int.from_bytes(data[4:8], "little")
+            urdf = data[8 : 8 + n - 1].decode()
+            assert urdf.startswith("<?xml") and "<robot" in urdf
+            for link in links - {"tcp_measured", "tcp_desired"}:
+                assert f'<link name="{link}"' in urdf, link
+            assert len(links) == 10, links
             js = json.loads(last["/tspvc/joint_states"].data)
             assert len(js["position"]) == 7 and len(js["velocity"]) == 7 and len(js["effort_applied"]) == 7
             pose = json.loads(last["/tspvc/tcp_desired"].data)

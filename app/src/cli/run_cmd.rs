@@ -297,7 +297,7 @@ pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {
             if ctrl.pvc { "_pvc" } else { "" }
         );
         let mcap = a.out.join(format!("{stem}.mcap"));
-        write_mcap(&mcap, &o.records, &o.events)?;
+        write_mcap(&mcap, &o.records, &o.events, &nominal)?;
         let title = format!(
             "Controller {}{}",
             ctrl.controller.number(),

@@ -28,6 +28,13 @@ pub struct StudyArgs {
     /// Skip the MCAP files and plots (study.json and report.md are still written).
     #[arg(long)]
     pub no_files: bool,
+    /// Another robot: its model file (TOML, a URDF, or a TOML file for a URDF); the same scenarios and
+    /// runs, without the paper's published numbers.
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Another path (a TOML file with a [path] table) than the paper's circle.
+    #[arg(long, value_name = "FILE")]
+    pub path: Option<PathBuf>,
 }
 
 pub(super) fn parse_choice(s: &str) -> Result<KGammaChoice, String> {
@@ -55,6 +62,16 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
         k_gamma: a.k_gamma,
         record: !a.no_files,
         robot_limits: a.robot_limits,
+        robot: a
+            .model
+            .as_ref()
+            .map(tspvc_controller::files::read_model)
+            .transpose()?,
+        path: a
+            .path
+            .as_ref()
+            .map(tspvc_controller::files::read_path)
+            .transpose()?,
         ..StudyOptions::default()
     };
     let opts = StudyOptions {

@@ -140,6 +140,8 @@ pub struct ExperimentJson {
 pub struct ExperimentResult {
     pub json: ExperimentJson,
     pub plan: Arc<Plan>,
+    /// The robot (its MCAP files draw it).
+    pub nominal: Model,
     pub outcomes: Vec<RunOutcome>,
 }
 
@@ -333,6 +335,7 @@ pub fn run_experiment(opts: &ExperimentOptions) -> Result<ExperimentResult, JobE
             timings: crate::study::StudyTimings::since(t_start, [t_plan, t_tune, t_runs]),
         },
         plan,
+        nominal,
         outcomes,
     })
 }

@@ -153,14 +153,14 @@ pub fn write_files(
     use crate::artifacts::{err, write_run_files, ArtifactError};
     use crate::plots::{path_figure_in, PathRun};
     std::fs::create_dir_all(out).map_err(|e| err(out, e))?;
-    let limits = result.plan.model.limits;
     let idx: Vec<usize> = (0..result.outcomes.len()).collect();
     let outcomes = &result.outcomes;
+    let nominal = &result.nominal;
     let runs = &result.json.runs;
     let written = parallel_map(&idx, threads, |&i| -> Result<Vec<String>, ArtifactError> {
         let (o, r) = (&outcomes[i], &runs[i]);
         let stem = format!("exp_c{}{}", r.controller, r.pvc.stem());
-        write_run_files(out, &stem, &format!("Figure 4: {}", label(r)), o, &limits)
+        write_run_files(out, &stem, &format!("Figure 4: {}", label(r)), o, nominal)
     });
     for (i, files) in written.into_iter().enumerate() {
         result.json.runs[i].files = files?;
