@@ -115,8 +115,7 @@ log "checking installed dependencies (pip check)"
 "$VENV_PY" -m pip check >/dev/null || { "$VENV_PY" -m pip check >&2 || true; die "pip check failed"; }
 
 # Import smoke test: module names for the pinned distributions.
-MODULES="numpy, toppra, fmpy, mcap, zenoh, rosbags, pytest"
-[ "$BENCH" = 0 ] || MODULES="$MODULES, pinocchio"
+MODULES="numpy, toppra, fmpy, mcap, zenoh, rosbags, pytest, pinocchio"
 log "importing $MODULES"
 "$VENV_PY" -c "import $MODULES" || die "import check failed"
 
