@@ -366,3 +366,89 @@ fn an_overlay_adds_what_the_urdf_lacks_and_names_what_it_does_not_know() {
         .to_string();
     assert!(e.contains("nowhere.urdf"), "{e}");
 }
+
+/// One random edit of a URDF text: a character deleted, duplicated or replaced, a number replaced by an
+/// extreme one, a tag's name changed, or a span cut out.
+fn mutate(text: &str, rng: &mut rand::rngs::StdRng) -> String {
+    let b: Vec<char> = text.chars().collect();
+    let at = rng.random_range(0..b.len());
+    let mut out: Vec<char> = b.clone();
+    match rng.random_range(0..6) {
+        0 => {
+            out.remove(at);
+        }
+        1 => out.insert(at, b[at]),
+        2 => out[at] = ['<', '>', '"', '/', '=', ' ', '0', '-', 'e', '.'][rng.random_range(0..10)],
+        3 => {
+            let s: String = b.iter().collect();
+            let nums = [
+                "NaN", "inf", "-inf", "1e308", "-1e308", "0", "-0", "1e-320", "", "x",
+            ];
+            let digits: Vec<usize> = s
+                .match_indices(|c: char| c.is_ascii_digit())
+                .map(|(i, _)| i)
+                .collect();
+            if let Some(&i) = digits.get(rng.random_range(0..digits.len().max(1))) {
+                let j = s[i..]
+                    .find(|c: char| c == ' ' || c == '"')
+                    .map_or(s.len(), |k| i + k);
+                return format!(
+                    "{}{}{}",
+                    &s[..i],
+                    nums[rng.random_range(0..nums.len())],
+                    &s[j..]
+                );
+            }
+        }
+        4 => {
+            let s: String = b.iter().collect();
+            let swaps = [
+                ("revolute", "prismatic"),
+                ("revolute", "continuous"),
+                ("fixed", "floating"),
+                ("<inertial>", ""),
+                ("<limit ", "<limot "),
+                ("parent link=\"l2\"", "parent link=\"l5\""),
+                ("child link=\"l3\"", "child link=\"l1\""),
+                ("name=\"l4\"", "name=\"l3\""),
+            ];
+            let (a, z) = swaps[rng.random_range(0..swaps.len())];
+            return s.replacen(a, z, 1);
+        }
+        _ => {
+            let len = rng.random_range(1..200).min(b.len() - at);
+            out.drain(at..at + len);
+        }
+    }
+    out.into_iter().collect()
+}
+
+#[test]
+fn thousands_of_mutated_urdfs_give_errors_or_models_never_a_panic() {
+    let base = [chain(&AXES, true), to_urdf(&Model::panda())];
+    let mut rng = rand::rngs::StdRng::seed_from_u64(2026);
+    let (mut ok, mut refused) = (0, 0);
+    for k in 0..3000 {
+        let mut text = base[k % 2].clone();
+        for _ in 0..rng.random_range(1..4) {
+            text = mutate(&text, &mut rng);
+        }
+        match description_from_urdf(&text, "fuzz.urdf", &UrdfOptions::default())
+            .and_then(|d| Model::from_description(d, "fuzz.urdf"))
+        {
+            Ok(m) => {
+                // A model that loads is usable: finite dynamics at its ready pose.
+                let mut d = Data::new();
+                let g = gravity(&m, &mut d, &m.ready);
+                assert!(g.iter().all(|v| v.is_finite()), "case {k}: {g:?}");
+                ok += 1;
+            }
+            Err(e) => {
+                assert!(e.to_string().contains("fuzz.urdf"), "case {k}: {e}");
+                refused += 1;
+            }
+        }
+    }
+    // Both outcomes occur: the mutations are neither all harmless nor all fatal.
+    assert!(ok > 100 && refused > 1000, "{ok} loaded, {refused} refused");
+}

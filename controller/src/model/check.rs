@@ -4,6 +4,9 @@
 use super::{FrameDescription, ModelDescription, ModelError, NJ};
 use nalgebra::Vector3;
 
+/// The largest length a model file may give (m): link offsets, centres of mass.
+const MAX_LENGTH: f64 = 100.0;
+
 /// A placement in exactly one form: the DH row `a`, `d`, `alpha` (with `theta_offset`), or `origin`; every
 /// value finite. The error is (field, message), the field named by `at`.
 fn check_placement(
@@ -13,10 +16,15 @@ fn check_placement(
     let (a, d, alpha, theta_offset, origin) =
         (f.a, f.d, f.alpha, f.theta_offset, f.origin.as_ref());
     let finite = |name: &str, v: f64| {
-        if v.is_finite() {
-            Ok(())
-        } else {
+        if !v.is_finite() {
             Err((at(name), format!("must be finite, got {v}")))
+        } else if v.abs() > MAX_LENGTH && !name.contains("rpy") && name != "alpha" {
+            Err((
+                at(name),
+                format!("{v} m is beyond what an arm has (at most {MAX_LENGTH} m)"),
+            ))
+        } else {
+            Ok(())
         }
     };
     let dh = [("a", a), ("d", d), ("alpha", alpha)];
@@ -121,17 +129,31 @@ pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelE
                 ));
             }
         }
-        for (name, v) in [
-            ("q_min", j.q_min),
-            ("q_max", j.q_max),
-            ("qd_max", j.qd_max),
-            ("tau_max", j.tau_max),
-            ("mass", j.mass),
-            ("com[0]", j.com[0]),
-            ("com[1]", j.com[1]),
-            ("com[2]", j.com[2]),
+        // Finite, and within what an arm can have (a file with 1e300 kg loads, then overflows).
+        let i = &j.inertia;
+        for (name, v, max, unit) in [
+            ("q_min", j.q_min, 100.0, "rad"),
+            ("q_max", j.q_max, 100.0, "rad"),
+            ("qd_max", j.qd_max, 1e3, "rad/s"),
+            ("tau_max", j.tau_max, 1e6, "N m"),
+            ("mass", j.mass, 1e4, "kg"),
+            ("com[0]", j.com[0], MAX_LENGTH, "m"),
+            ("com[1]", j.com[1], MAX_LENGTH, "m"),
+            ("com[2]", j.com[2], MAX_LENGTH, "m"),
+            ("inertia.xx", i.xx, 1e4, "kg m^2"),
+            ("inertia.xy", i.xy, 1e4, "kg m^2"),
+            ("inertia.xz", i.xz, 1e4, "kg m^2"),
+            ("inertia.yy", i.yy, 1e4, "kg m^2"),
+            ("inertia.yz", i.yz, 1e4, "kg m^2"),
+            ("inertia.zz", i.zz, 1e4, "kg m^2"),
         ] {
             finite(at(name), v)?;
+            if v.abs() > max {
+                return Err(err(
+                    at(name),
+                    format!("{v} is beyond what an arm has (at most {max:e} {unit} here)"),
+                ));
+            }
         }
         if j.q_min > j.q_max {
             return Err(err(

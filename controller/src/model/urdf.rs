@@ -173,7 +173,14 @@ pub fn description_from_urdf(
     file: &str,
     opts: &UrdfOptions,
 ) -> Result<ModelDescription, ModelError> {
-    let robot = urdf_rs::read_from_string(text).map_err(|e| ModelError::Parse {
+    // The XML parsers are not ours: a panic in them on some input becomes an error too.
+    let parsed = std::panic::catch_unwind(|| urdf_rs::read_from_string(text)).map_err(|_| {
+        ModelError::Parse {
+            file: file.to_string(),
+            message: "not a readable URDF (the XML parser failed on it)".into(),
+        }
+    })?;
+    let robot = parsed.map_err(|e| ModelError::Parse {
         file: file.to_string(),
         message: format!("not a readable URDF: {e}"),
     })?;
