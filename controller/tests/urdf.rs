@@ -389,9 +389,7 @@ fn mutate(text: &str, rng: &mut rand::rngs::StdRng) -> String {
                 .map(|(i, _)| i)
                 .collect();
             if let Some(&i) = digits.get(rng.random_range(0..digits.len().max(1))) {
-                let j = s[i..]
-                    .find(|c: char| c == ' ' || c == '"')
-                    .map_or(s.len(), |k| i + k);
+                let j = s[i..].find([' ', '"']).map_or(s.len(), |k| i + k);
                 return format!(
                     "{}{}{}",
                     &s[..i],
