@@ -86,7 +86,7 @@ impl Controller {
 
     /// The torque map at a state and the s̈ intervals of the robot's limits there, for tests and tools (does
     /// not advance the controller): the torque-rate interval around `tau_prev` and the velocity interval
-    /// for the measured q̇ ([`ControllerConfig::torque_rate_bounds`], [`ControllerConfig::velocity_bounds`];
+    /// for the measured q̇ ([`crate::config::ControllerConfig::torque_rate_bounds`], [`crate::config::ControllerConfig::velocity_bounds`];
     /// (−∞, ∞) for one that is off).
     pub fn robot_limit_intervals_at(
         &mut self,

@@ -19,7 +19,7 @@ pub struct TcpMeasurement {
 pub struct Measurement {
     pub q: Vector7,
     pub dq: Vector7,
-    /// The measured TCP; used when [`ControllerConfig::measured_pose`] is set, else the controller's model
+    /// The measured TCP; used when [`crate::config::ControllerConfig::measured_pose`] is set, else the controller's model
     /// computes it from q, q̇.
     pub tcp: Option<TcpMeasurement>,
 }

@@ -11,14 +11,19 @@
 //! None of them allocates: every quantity is a fixed-size nalgebra type.
 
 mod check;
+mod description;
 pub mod dynamics;
 pub mod kinematics;
 pub mod load;
+mod placement;
 pub mod urdf;
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
-use serde::{Deserialize, Serialize};
 
+pub use description::{
+    rpy_matrix, FrameDescription, FrictionEntries, InertiaEntries, JointDescription,
+    ModelDescription, Origin,
+};
 pub use dynamics::{
     crba, forward_dynamics, friction_torque, gravity, kinetic_energy, nonlinear_effects,
     potential_energy, rk4_increment, rnea, tick_terms,
@@ -27,6 +32,8 @@ pub use kinematics::{
     forward_kinematics, tcp_jacobian, tcp_jdot_qdot, tcp_kinematics, Pose, TcpKinematics,
 };
 pub use load::{PayloadDescription, TcpDescription};
+pub(crate) use placement::{axis_frame, FixedRotation, JointFrame};
+pub use placement::{rot_x, rot_y, rot_z};
 
 /// Number of joints of the arm.
 pub const NJ: usize = 7;
@@ -65,247 +72,6 @@ pub enum ModelError {
         field: String,
         message: String,
     },
-}
-
-/// A fixed placement written as URDF writes a joint's origin: the translation `xyz` (m), then the fixed-axis
-/// roll-pitch-yaw rotation `R = Rz(yaw)·Ry(pitch)·Rx(roll)` (rad).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Origin {
-    #[serde(default)]
-    pub xyz: [f64; 3],
-    #[serde(default)]
-    pub rpy: [f64; 3],
-}
-
-impl Origin {
-    /// The placement as a pose in the parent frame.
-    pub fn pose(&self) -> Pose {
-        Pose {
-            r: rpy_matrix(self.rpy),
-            p: Vector3::from(self.xyz),
-        }
-    }
-}
-
-/// `Rz(yaw)·Ry(pitch)·Rx(roll)` of `[roll, pitch, yaw]`, the convention of URDF and of ROS.
-pub fn rpy_matrix([r, p, y]: [f64; 3]) -> Matrix3<f64> {
-    rot_z(y) * rot_y(p) * rot_x(r)
-}
-
-/// A fixed frame of the model file (the flange in the last link frame), in one of two forms: a row of
-/// Craig's modified Denavit–Hartenberg table, `T = RotX(alpha) · TransX(a) · RotZ(theta_offset) · TransZ(d)`
-/// (`a`, `d`, `alpha`), or a URDF-style `origin`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FrameDescription {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub a: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub d: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub alpha: Option<f64>,
-    #[serde(default)]
-    pub theta_offset: f64,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub origin: Option<Origin>,
-}
-
-impl FrameDescription {
-    /// The frame's pose in its parent: the origin's, else the DH row's (its absent parts count as 0; the
-    /// model's validation makes sure exactly one form is given).
-    pub fn pose(&self) -> Pose {
-        match &self.origin {
-            Some(o) => o.pose(),
-            None => {
-                let [a, d, alpha] = [self.a, self.d, self.alpha].map(|v| v.unwrap_or(0.0));
-                Pose {
-                    r: rot_x(alpha) * rot_z(self.theta_offset),
-                    p: dh_origin(a, d, alpha),
-                }
-            }
-        }
-    }
-}
-
-/// Inertia tensor entries about the centre of mass, axes parallel to the link frame.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InertiaEntries {
-    pub xx: f64,
-    pub xy: f64,
-    pub xz: f64,
-    pub yy: f64,
-    pub yz: f64,
-    pub zz: f64,
-}
-
-impl InertiaEntries {
-    /// No inertia (a point mass).
-    pub const ZERO: InertiaEntries = InertiaEntries {
-        xx: 0.0,
-        xy: 0.0,
-        xz: 0.0,
-        yy: 0.0,
-        yz: 0.0,
-        zz: 0.0,
-    };
-
-    /// The entries of a symmetric tensor (its upper triangle).
-    pub fn from_matrix(m: &Matrix3<f64>) -> InertiaEntries {
-        let e = |r: usize, c: usize| m[(r, c)];
-        InertiaEntries::from_array([e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2)])
-    }
-
-    /// [`InertiaEntries::ZERO`], for serde defaults.
-    pub fn zero() -> InertiaEntries {
-        InertiaEntries::ZERO
-    }
-
-    /// From `[xx, xy, xz, yy, yz, zz]`.
-    pub fn from_array(v: [f64; 6]) -> InertiaEntries {
-        let [xx, xy, xz, yy, yz, zz] = v;
-        InertiaEntries {
-            xx,
-            xy,
-            xz,
-            yy,
-            yz,
-            zz,
-        }
-    }
-
-    /// `[xx, xy, xz, yy, yz, zz]`.
-    pub fn to_array(&self) -> [f64; 6] {
-        [self.xx, self.xy, self.xz, self.yy, self.yz, self.zz]
-    }
-
-    /// Every entry × k.
-    pub fn scaled(&self, k: f64) -> InertiaEntries {
-        InertiaEntries::from_array(self.to_array().map(|v| v * k))
-    }
-
-    pub fn matrix(&self) -> Matrix3<f64> {
-        Matrix3::new(
-            self.xx, self.xy, self.xz, self.xy, self.yy, self.yz, self.xz, self.yz, self.zz,
-        )
-    }
-}
-
-/// Gaz et al. (2019) joint friction: `τ_f = φ1/(1+e^{−φ2(q̇+φ3)}) − φ1/(1+e^{−φ2 φ3})`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FrictionEntries {
-    pub phi1: f64,
-    pub phi2: f64,
-    pub phi3: f64,
-}
-
-/// One joint of the model file: its placement in the previous link frame, its axis, its limits, and the
-/// link it moves. The placement is either a row of Craig's modified DH table (`a`, `d`, `alpha`,
-/// `theta_offset`: the joint turns about the z axis of the frame it places) or a URDF-style `origin` with an
-/// `axis` (a unit vector in the joint frame; +z when absent).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointDescription {
-    #[serde(default)]
-    pub name: Option<String>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub a: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub d: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub alpha: Option<f64>,
-    #[serde(default)]
-    pub theta_offset: f64,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub origin: Option<Origin>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub axis: Option<[f64; 3]>,
-    pub q_min: f64,
-    pub q_max: f64,
-    pub qd_max: f64,
-    pub tau_max: f64,
-    /// Lower torque limit; `-tau_max` when absent.
-    #[serde(default)]
-    pub tau_min: Option<f64>,
-    /// Joint acceleration limit (rad/s²), optional: a plan may take it (`acceleration_limits = "model"`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qdd_max: Option<f64>,
-    /// Joint torque-rate limit (N m/s), optional: what the robot's interface enforces (the Panda: 1000).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub dtau_max: Option<f64>,
-    pub mass: f64,
-    /// Centre of mass in the link frame.
-    pub com: [f64; 3],
-    /// Inertia about the centre of mass, axes parallel to the link frame.
-    pub inertia: InertiaEntries,
-    #[serde(default)]
-    pub friction: Option<FrictionEntries>,
-}
-
-impl JointDescription {
-    /// The joint frame's placement in the previous link frame, as a fixed frame of the file.
-    pub fn frame(&self) -> FrameDescription {
-        let (a, d, alpha, origin) = (self.a, self.d, self.alpha, self.origin);
-        let theta_offset = self.theta_offset;
-        FrameDescription {
-            a,
-            d,
-            alpha,
-            theta_offset,
-            origin,
-        }
-    }
-
-    /// The joint frame's placement in the previous link frame (before the joint turns).
-    pub fn placement(&self) -> Pose {
-        self.frame().pose()
-    }
-
-    /// The unit axis the joint turns about, in its joint frame (+z when the file gives none).
-    pub fn axis(&self) -> Vector3<f64> {
-        self.axis
-            .map(|a| Vector3::from(a).normalize())
-            .unwrap_or_else(Vector3::z)
-    }
-}
-
-/// The model file as written.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ModelDescription {
-    pub name: String,
-    /// Gravity vector in the base frame (m/s²).
-    pub gravity: [f64; 3],
-    /// Offset of the tool centre point along the flange z-axis (m), flange orientation kept; 0 when absent.
-    /// Exclusive with `[tcp]`.
-    #[serde(default)]
-    pub tcp_offset: f64,
-    /// The TCP as a full pose in the flange frame; exclusive with a nonzero `tcp_offset`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tcp: Option<TcpDescription>,
-    /// An end-effector load fixed to the flange (mass, centre of mass in the flange frame, inertia about the
-    /// centre of mass with flange axes), merged into the last link.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub payload: Option<PayloadDescription>,
-    /// Fixed transform from frame 7 to the flange.
-    pub flange: FrameDescription,
-    /// The ready pose (rad, one per joint): the default IK seed at s = 0 and the default start of a plant;
-    /// the middle of the joint ranges when absent.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub ready: Option<Vec<f64>>,
-    pub joint: Vec<JointDescription>,
-}
-
-impl ModelDescription {
-    /// Parses a TOML model description; `file` names the source in error messages.
-    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ModelError> {
-        toml::from_str(text).map_err(|e| ModelError::Parse {
-            file: file.to_string(),
-            message: e.to_string().trim_end().replace('\n', " | "),
-        })
-    }
 }
 
 /// A rigid link: mass, centre of mass and inertia about it, in the link frame.
@@ -666,112 +432,4 @@ impl Data {
     pub fn new() -> Data {
         Data::default()
     }
-}
-
-/// The fixed placement of a joint frame in the previous one.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct JointFrame {
-    pub(crate) rotation: FixedRotation,
-    pub(crate) translation: Vector3<f64>,
-}
-
-/// A fixed rotation. Most arms (the Panda among them) place their joints with rotations that are signed
-/// permutations (DH twists of 0 and ±π/2, URDF rpy of multiples of π/2): then `r · R` picks and negates
-/// columns of `r`, no multiplication.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum FixedRotation {
-    /// Column k of `R` is `sign[k]` times the basis vector `from[k]`.
-    SignedPermutation {
-        from: [usize; 3],
-        sign: [f64; 3],
-    },
-    General(Matrix3<f64>),
-}
-
-impl FixedRotation {
-    /// A rotation within 1e-12 of a signed permutation becomes that permutation exactly.
-    fn new(m: &Matrix3<f64>) -> FixedRotation {
-        let mut from = [0; 3];
-        let mut sign = [0.0; 3];
-        for k in 0..3 {
-            let c = m.column(k);
-            let Some(i) = (0..3).find(|&i| (c[i].abs() - 1.0).abs() < 1e-12) else {
-                return FixedRotation::General(*m);
-            };
-            if (0..3).any(|l| l != i && c[l].abs() > 1e-12) {
-                return FixedRotation::General(*m);
-            }
-            from[k] = i;
-            sign[k] = c[i].signum();
-        }
-        FixedRotation::SignedPermutation { from, sign }
-    }
-
-    /// `r · R`.
-    #[inline(always)]
-    pub(crate) fn right_mul(&self, r: &Matrix3<f64>) -> Matrix3<f64> {
-        match self {
-            FixedRotation::SignedPermutation { from, sign } => {
-                let col = |k: usize| {
-                    let c = r.column(from[k]);
-                    if sign[k] > 0.0 {
-                        c.into_owned()
-                    } else {
-                        -c
-                    }
-                };
-                Matrix3::from_columns(&[col(0), col(1), col(2)])
-            }
-            FixedRotation::General(m) => r * m,
-        }
-    }
-}
-
-/// A rotation whose third column is the unit `axis`: a signed permutation when the axis is a coordinate
-/// axis (the identity for +z), else a frame built about the axis.
-pub(crate) fn axis_frame(axis: &Vector3<f64>) -> Matrix3<f64> {
-    let (x, y, z) = (Vector3::x(), Vector3::y(), Vector3::z());
-    let near = |v: &Vector3<f64>| (axis - v).norm() < 1e-12;
-    let cols = if near(&z) {
-        return Matrix3::identity();
-    } else if near(&-z) {
-        [x, -y, -z]
-    } else if near(&x) {
-        [y, z, x]
-    } else if near(&-x) {
-        [-y, z, -x]
-    } else if near(&y) {
-        [z, x, y]
-    } else if near(&-y) {
-        [-z, x, -y]
-    } else {
-        let helper = if axis.x.abs() < 0.9 { x } else { y };
-        let u = helper.cross(axis).normalize();
-        [u, axis.cross(&u), *axis]
-    };
-    Matrix3::from_columns(&cols)
-}
-
-/// Rotation about x.
-pub fn rot_x(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
-}
-
-/// Rotation about y.
-pub fn rot_y(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
-}
-
-/// Rotation about z.
-pub fn rot_z(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
-}
-
-/// Origin of frame i in frame i-1: `RotX(alpha)·[a, 0, d]`.
-fn dh_origin(a: f64, d: f64, alpha: f64) -> Vector3<f64> {
-    let (s, c) = alpha.sin_cos();
-    Vector3::new(a, -s * d, c * d)
 }

@@ -12,12 +12,16 @@
 //! simple shapes to look at), so that a viewer such as Foxglove can draw an arm given as a DH table.
 
 use super::{
-    FrameDescription, InertiaEntries, JointDescription, Link, Model, ModelDescription, ModelError,
-    Origin, Pose, NJ,
+    FrameDescription, InertiaEntries, JointDescription, Link, ModelDescription, ModelError, Origin,
+    Pose, NJ,
 };
 use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
-use std::fmt::Write;
+
+mod overlay;
+mod write;
+pub use overlay::{JointOverlay, UrdfOverlay};
+pub use write::{link_names, to_urdf};
 
 /// What to take from the URDF.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -30,144 +34,10 @@ pub struct UrdfOptions {
     pub tcp_frame: Option<String>,
 }
 
-/// A model file for a URDF: the URDF's path and what a URDF does not hold. It is a TOML model file with a
-/// `urdf` key:
-///
-/// ```toml
-/// urdf = "xarm7.urdf"          # relative to this file
-/// tip_link = "link7"            # optional (UrdfOptions)
-/// tcp_frame = "link_tcp"        # optional (UrdfOptions)
-/// tcp_offset = 0.05             # optional: along the TCP frame's z axis (m)
-/// ready = [0, 0, 0, 1, 0, 1, 0] # optional: the ready pose
-/// gravity = [0, 0, -9.81]       # optional
-/// [payload]                     # optional: a load on the flange, as in a model file
-/// [[joint]]                     # optional, per joint by its URDF name: what URDF lacks
-/// name = "joint1"
-/// qdd_max = 10.0
-/// dtau_max = 1000.0
-/// friction = { phi1 = 0.5, phi2 = 5.0, phi3 = 0.1 }
-/// ```
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct UrdfOverlay {
-    pub urdf: String,
-    #[serde(default)]
-    pub name: Option<String>,
-    #[serde(default)]
-    pub tip_link: Option<String>,
-    #[serde(default)]
-    pub tcp_frame: Option<String>,
-    #[serde(default)]
-    pub tcp_offset: f64,
-    #[serde(default)]
-    pub gravity: Option<[f64; 3]>,
-    #[serde(default)]
-    pub ready: Option<Vec<f64>>,
-    #[serde(default)]
-    pub payload: Option<super::PayloadDescription>,
-    #[serde(default)]
-    pub joint: Vec<JointOverlay>,
-}
-
-/// What an overlay adds to (or changes in) one joint of the URDF, found by its name.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointOverlay {
-    pub name: String,
-    #[serde(default)]
-    pub qdd_max: Option<f64>,
-    #[serde(default)]
-    pub dtau_max: Option<f64>,
-    #[serde(default)]
-    pub friction: Option<super::FrictionEntries>,
-    /// Replace the URDF's limits.
-    #[serde(default)]
-    pub q_min: Option<f64>,
-    #[serde(default)]
-    pub q_max: Option<f64>,
-    #[serde(default)]
-    pub qd_max: Option<f64>,
-    #[serde(default)]
-    pub tau_max: Option<f64>,
-}
-
-impl UrdfOverlay {
-    /// Whether a TOML text is an overlay (it has a top-level `urdf` key).
-    pub fn is_overlay(text: &str) -> bool {
-        toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("urdf"))
-    }
-
-    /// Parses an overlay; `file` names it in errors.
-    pub fn from_toml_str(text: &str, file: &str) -> Result<UrdfOverlay, ModelError> {
-        toml::from_str(text).map_err(|e| ModelError::Parse {
-            file: file.to_string(),
-            message: e.to_string().trim_end().replace('\n', " | "),
-        })
-    }
-
-    /// The model description of the URDF `urdf_text` (read from `urdf_file`) with this overlay applied;
-    /// `file` names the overlay in errors.
-    pub fn apply(
-        &self,
-        urdf_text: &str,
-        urdf_file: &str,
-        file: &str,
-    ) -> Result<ModelDescription, ModelError> {
-        let opts = UrdfOptions {
-            tip_link: self.tip_link.clone(),
-            tcp_frame: self.tcp_frame.clone(),
-        };
-        let mut d = description_from_urdf(urdf_text, urdf_file, &opts)?;
-        if let Some(n) = &self.name {
-            d.name = n.clone();
-        }
-        if let Some(g) = self.gravity {
-            d.gravity = g;
-        }
-        if self.tcp_offset != 0.0 {
-            // Along the TCP frame's z axis: the flange's when no TCP frame is named.
-            match &mut d.tcp {
-                None => d.tcp_offset = self.tcp_offset,
-                Some(t) => {
-                    let p = t.pose();
-                    t.position = (p.p + p.r.column(2) * self.tcp_offset).into();
-                }
-            }
-        }
-        d.ready = self.ready.clone().or(d.ready);
-        d.payload = self.payload.or(d.payload);
-        for o in &self.joint {
-            let Some(j) = d
-                .joint
-                .iter_mut()
-                .find(|j| j.name.as_deref() == Some(o.name.as_str()))
-            else {
-                let names: Vec<&str> = d.joint.iter().filter_map(|j| j.name.as_deref()).collect();
-                return Err(invalid(
-                    file,
-                    &format!("joint {}", o.name),
-                    format!(
-                        "the URDF's chain has no such joint (it has {})",
-                        names.join(", ")
-                    ),
-                ));
-            };
-            j.qdd_max = o.qdd_max.or(j.qdd_max);
-            j.dtau_max = o.dtau_max.or(j.dtau_max);
-            j.friction = o.friction.or(j.friction);
-            j.q_min = o.q_min.unwrap_or(j.q_min);
-            j.q_max = o.q_max.unwrap_or(j.q_max);
-            j.qd_max = o.qd_max.unwrap_or(j.qd_max);
-            j.tau_max = o.tau_max.unwrap_or(j.tau_max);
-        }
-        Ok(d)
-    }
-}
-
 /// Continuous joints have no position limits; the model takes ±this (rad).
 pub const CONTINUOUS_RANGE: f64 = 4.0 * std::f64::consts::PI;
 
-/// The chain of a URDF as a model description (not yet checked: [`Model::from_description`] does that).
+/// The chain of a URDF as a model description (not yet checked: [`crate::model::Model::from_description`] does that).
 pub fn description_from_urdf(
     text: &str,
     file: &str,
@@ -579,112 +449,4 @@ fn line_of(text: &str, tag: &str, name: &str) -> Option<usize> {
         from = start + open.len();
     }
     None
-}
-
-/// The model as URDF: the base link, one link per joint frame (named after the joint: `<joint>_link`, or
-/// `link<i>`) with its inertial (the loads merged), the joints with their placements about z, limits, a
-/// fixed `flange` link, and cylinders along each link as visuals. The TCP is not written (a frame of the
-/// model, not a link).
-pub fn to_urdf(model: &Model) -> String {
-    let names = model.joint_names();
-    let links = link_names(model);
-    let link_name = |i: usize| links[i].clone();
-    let mut s = String::new();
-    let _ = writeln!(s, "<?xml version=\"1.0\"?>");
-    let _ = writeln!(s, "<robot name=\"{}\">", xml_escape(&model.name));
-    let _ = writeln!(s, "  <link name=\"base\"/>");
-    let v = |v: &Vector3<f64>| format!("{:e} {:e} {:e}", v.x, v.y, v.z);
-    let rpy = |r: &Matrix3<f64>| {
-        let [a, b, c] = rpy_of(r);
-        format!("{a:e} {b:e} {c:e}")
-    };
-    for (i, (l, joint_name)) in model.links.iter().zip(&names).enumerate() {
-        let inertia = &l.inertia;
-        let next = if i + 1 < NJ {
-            model.joints[i + 1].translation
-        } else {
-            model.flange.p
-        };
-        let _ = writeln!(s, "  <link name=\"{}\">", xml_escape(&link_name(i)));
-        let _ = writeln!(
-            s,
-            "    <inertial><origin xyz=\"{}\" rpy=\"0 0 0\"/><mass value=\"{:e}\"/>\
-             <inertia ixx=\"{:e}\" ixy=\"{:e}\" ixz=\"{:e}\" iyy=\"{:e}\" iyz=\"{:e}\" izz=\"{:e}\"/></inertial>",
-            v(&l.com),
-            l.mass,
-            inertia[(0, 0)],
-            inertia[(0, 1)],
-            inertia[(0, 2)],
-            inertia[(1, 1)],
-            inertia[(1, 2)],
-            inertia[(2, 2)]
-        );
-        // A cylinder from this frame's origin to the next one's, to see the arm.
-        let len = next.norm();
-        if len > 1e-6 {
-            let dir = next / len;
-            let r = super::axis_frame(&dir);
-            let _ = writeln!(
-                s,
-                "    <visual><origin xyz=\"{}\" rpy=\"{}\"/><geometry><cylinder radius=\"0.04\" \
-                 length=\"{len:e}\"/></geometry></visual>",
-                v(&(next * 0.5)),
-                rpy(&r)
-            );
-        }
-        let _ = writeln!(s, "  </link>");
-        let j = &model.joints[i];
-        let r = j.rotation.right_mul(&Matrix3::identity());
-        let parent = if i == 0 {
-            "base".to_string()
-        } else {
-            link_name(i - 1)
-        };
-        let lim = &model.limits;
-        let _ = writeln!(
-            s,
-            "  <joint name=\"{}\" type=\"revolute\"><parent link=\"{}\"/><child link=\"{}\"/>\
-             <origin xyz=\"{}\" rpy=\"{}\"/><axis xyz=\"0 0 1\"/>\
-             <limit lower=\"{:e}\" upper=\"{:e}\" velocity=\"{:e}\" effort=\"{:e}\"/></joint>",
-            xml_escape(joint_name),
-            xml_escape(&parent),
-            xml_escape(&link_name(i)),
-            v(&j.translation),
-            rpy(&r),
-            lim.q_min[i],
-            lim.q_max[i],
-            lim.qd_max[i],
-            lim.tau_max[i].min(-lim.tau_min[i])
-        );
-    }
-    let _ = writeln!(s, "  <link name=\"{}\"/>", xml_escape(&links[NJ]));
-    let _ = writeln!(
-        s,
-        "  <joint name=\"flange_joint\" type=\"fixed\"><parent link=\"{}\"/><child link=\"{}\"/>\
-         <origin xyz=\"{}\" rpy=\"{}\"/></joint>",
-        xml_escape(&link_name(NJ - 1)),
-        xml_escape(&links[NJ]),
-        v(&model.flange.p),
-        rpy(&model.flange.r)
-    );
-    let _ = writeln!(s, "</robot>");
-    s
-}
-
-/// The links [`to_urdf`] writes besides `base`: one per joint frame (`<joint name>_link`), then `flange`.
-pub fn link_names(model: &Model) -> Vec<String> {
-    let mut v: Vec<String> = model
-        .joint_names()
-        .iter()
-        .map(|n| format!("{n}_link"))
-        .collect();
-    v.push("flange".into());
-    v
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
