@@ -7,6 +7,7 @@ use std::sync::Arc;
 use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
 use tspvc_controller::controller::{Controller, Measurement, Phase};
 use tspvc_controller::lookahead::{sddot_cap, VelocityLimit};
+use tspvc_controller::model::urdf::{description_from_urdf, to_urdf};
 use tspvc_controller::model::*;
 use tspvc_controller::paper;
 use tspvc_controller::plan::{Plan, PlanConfig};
@@ -114,6 +115,30 @@ fn bench(cr: &mut Criterion) {
             b.iter_batched_ref(
                 || ctrl.clone(),
                 |c| black_box(c.step(black_box(&m))),
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    // The Panda read from its URDF (the bundled model written by `to_urdf`: every placement a signed
+    // permutation, as the DH rows) and the same URDF with every joint origin's roll turned by 1e-6 rad (no
+    // placement a permutation: the general 3×3 path of the forward kinematics), C3 + PVC.
+    let panda_urdf = to_urdf(&Model::panda());
+    for (name, turn) in [("c3_pvc_urdf_panda", 0.0), ("c3_pvc_urdf_general", 1e-6)] {
+        let mut d = description_from_urdf(&panda_urdf, name, &Default::default()).unwrap();
+        for j in &mut d.joint {
+            if let Some(o) = &mut j.origin {
+                o.rpy[0] += turn;
+            }
+        }
+        let m = Model::from_description(d, name)
+            .and_then(|m| m.with_tcp_offset(Model::panda().description.tcp_offset))
+            .unwrap();
+        let p = Arc::new(paper::plan(&m, PlanConfig::default()).unwrap());
+        let (ctrl, meas) = mid_path(&p, Nullspace::JointPath, None, robust, false, &m);
+        g.bench_function(name, |b| {
+            b.iter_batched_ref(
+                || ctrl.clone(),
+                |c| black_box(c.step(black_box(&meas))),
                 BatchSize::SmallInput,
             )
         });

@@ -13,6 +13,12 @@ use std::path::Path;
 /// moving joints, [`crate::model::urdf`]), a TOML file with a `urdf` key (a URDF and what it lacks,
 /// [`UrdfOverlay`]) or the project's TOML model file.
 pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
+    read_model_with(path, &UrdfOptions::default())
+}
+
+/// [`read_model`] with what to take from a URDF (`opts`; for a TOML file for a URDF, each option given
+/// replaces the file's). Options for a TOML model file are an error naming them.
+pub fn read_model_with(path: impl AsRef<Path>, opts: &UrdfOptions) -> Result<Model, ModelError> {
     let is_urdf = path
         .as_ref()
         .extension()
@@ -20,16 +26,44 @@ pub fn read_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
     let folder = path.as_ref().parent().map(Path::to_path_buf);
     let (file, text) = read_text(path, |file, source| ModelError::Io { file, source })?;
     if is_urdf {
-        Model::from_urdf_str(&text, &file, &UrdfOptions::default())
+        Model::from_urdf_str(&text, &file, opts)
     } else if UrdfOverlay::is_overlay(&text) {
         // A model file for a URDF: the URDF relative to it, then what the file adds.
-        let overlay = UrdfOverlay::from_toml_str(&text, &file)?;
+        let mut overlay = UrdfOverlay::from_toml_str(&text, &file)?;
+        overlay.tip_link = opts.tip_link.clone().or(overlay.tip_link);
+        overlay.tcp_frame = opts.tcp_frame.clone().or(overlay.tcp_frame);
         let urdf = folder.unwrap_or_default().join(&overlay.urdf);
         let (urdf_file, urdf_text) =
             read_text(&urdf, |file, source| ModelError::Io { file, source })?;
         Model::from_description(overlay.apply(&urdf_text, &urdf_file, &file)?, &file)
+    } else if *opts != UrdfOptions::default() {
+        Err(ModelError::Invalid {
+            file,
+            field: if opts.tip_link.is_some() {
+                "tip_link"
+            } else {
+                "tcp_frame"
+            }
+            .into(),
+            message: "is for a URDF model file; this one is a TOML model file".into(),
+        })
     } else {
         Model::from_toml_str(&text, &file)
+    }
+}
+
+/// The nominal robot of a setup's `[model]` table: its file with its URDF options, else the bundled Panda
+/// (URDF options without a file are an error).
+pub fn read_nominal(section: &crate::setup::ModelSection) -> Result<Model, ModelError> {
+    let opts = section.urdf_options();
+    match &section.file {
+        Some(f) => read_model_with(f, &opts),
+        None if opts != UrdfOptions::default() => Err(ModelError::Invalid {
+            file: "<setup>".into(),
+            field: "model.tip_link / model.tcp_frame".into(),
+            message: "need a URDF model file (model.file, --model)".into(),
+        }),
+        None => Ok(Model::panda()),
     }
 }
 

@@ -187,7 +187,8 @@ impl Plan {
     /// dynamics (another load, say): the torque coefficients, TOPP-RA and the look-ahead's table, without
     /// the IK. Errors if the kinematics differ (the joint path would not be the model's).
     pub fn replanned(&self, model: Model) -> Result<Plan, PlanError> {
-        let same = model.joints == self.model.joints
+        let same = model.rotations == self.model.rotations
+            && model.translations == self.model.translations
             && model.flange == self.model.flange
             && model.tcp_in_flange() == self.model.tcp_in_flange()
             && model.limits == self.model.limits

@@ -55,6 +55,10 @@ pub struct ModelSection {
     /// The end-effector load (mass, centre of mass in the flange frame, inertia about it), replacing the
     /// model file's `[payload]`; before scaling. The model file's load when absent.
     pub payload: Option<PayloadDescription>,
+    /// For a URDF model file (or a TOML file for one): the link whose frame is the flange, and a link fixed
+    /// to the last moving link whose frame is the TCP ([`crate::model::urdf::UrdfOptions`]).
+    pub tip_link: Option<String>,
+    pub tcp_frame: Option<String>,
 }
 
 impl Default for ModelSection {
@@ -65,6 +69,18 @@ impl Default for ModelSection {
             mass_scale: 1.0,
             tcp_offset: None,
             payload: None,
+            tip_link: None,
+            tcp_frame: None,
+        }
+    }
+}
+
+impl ModelSection {
+    /// What to take from a URDF model file.
+    pub fn urdf_options(&self) -> crate::model::urdf::UrdfOptions {
+        crate::model::urdf::UrdfOptions {
+            tip_link: self.tip_link.clone(),
+            tcp_frame: self.tcp_frame.clone(),
         }
     }
 }

@@ -37,11 +37,22 @@ use tspvc_controller::model::Model;
 /// The file name of the bundled Panda model inside an FMU's `resources/` folder.
 pub const PANDA_RESOURCE: &str = "panda.toml";
 
-/// The nominal robot model: `file` when given, else `resources/panda.toml` when the importer gave the
-/// resources folder, else the copy built into the binary (the same file).
-pub fn load_nominal(file: Option<&Path>, resources: Option<&Path>) -> Result<Model, FmuError> {
-    let bundled = resources.map(|r| r.join(PANDA_RESOURCE));
-    Ok(files::read_model_or_panda(file.or(bundled.as_deref()))?)
+/// The nominal robot model of a setup's `[model]` table: its file (a TOML model file, a URDF or a TOML file
+/// for one; a relative name found in the FMU's `resources/` folder is taken from there, else from the
+/// working directory), else `resources/panda.toml` when the importer gave the resources folder, else the
+/// copy built into the binary (the same file).
+pub fn load_nominal(
+    section: &tspvc_controller::setup::ModelSection,
+    resources: Option<&Path>,
+) -> Result<Model, FmuError> {
+    let mut section = section.clone();
+    section.file = match (&section.file, resources) {
+        (Some(f), Some(r)) if f.is_relative() && r.join(f).is_file() => Some(r.join(f)),
+        (Some(f), _) => Some(f.clone()),
+        (None, Some(r)) => Some(r.join(PANDA_RESOURCE)),
+        (None, None) => None,
+    };
+    Ok(files::read_nominal(&section)?)
 }
 
 /// ±inf as ±1e300 (FMI values must be finite for most importers' plots and CSV files).

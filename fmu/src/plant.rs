@@ -139,7 +139,7 @@ impl PlantFmu {
     /// The robot the plant simulates: `resources/panda.toml` (else the bundled Panda) with the parameter
     /// `tcp_offset` when set.
     fn nominal(&self, ctx: &Ctx) -> Result<Model, FmuError> {
-        let m = load_nominal(None, ctx.resources)?;
+        let m = load_nominal(&Default::default(), ctx.resources)?;
         Ok(match self.tcp_offset {
             Some(off) => m.with_tcp_offset(off)?,
             None => m,

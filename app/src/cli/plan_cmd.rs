@@ -65,6 +65,16 @@ pub struct PlanArgs {
     /// Model file of the robot: TOML, or its URDF (.urdf) [model.file]; the bundled Panda when absent.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// For a URDF model: the link whose frame is the flange [model.tip_link; default: the end of the chain].
+    #[arg(long, value_name = "LINK")]
+    pub tip_link: Option<String>,
+    /// For a URDF model: a link fixed to the last moving link whose frame is the TCP [model.tcp_frame].
+    #[arg(long, value_name = "LINK")]
+    pub tcp_frame: Option<String>,
+    /// The TCP this far along the TCP frame's (or the flange's) z axis, m [model.tcp_offset; default: the
+    /// model file's].
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub tcp_offset: Option<f64>,
     /// Lengths of the controller's model × this [model.length_scale; default 1.05, the paper's].
     #[arg(long, allow_hyphen_values = true)]
     pub length_scale: Option<f64>,
@@ -124,6 +134,22 @@ impl PlanArgs {
         }
         if let Some(f) = &self.model {
             o.set("model.file", f.to_string_lossy().into_owned());
+        }
+        for (key, v) in [
+            ("model.tip_link", &self.tip_link),
+            ("model.tcp_frame", &self.tcp_frame),
+        ] {
+            if let Some(v) = v {
+                o.set(key, v.clone());
+            }
+        }
+        if let Some(v) = self.tcp_offset {
+            if !v.is_finite() {
+                return Err(usage(format!(
+                    "--tcp-offset: must be a finite length (m), got {v}"
+                )));
+            }
+            o.set("model.tcp_offset", v);
         }
         if let Some(v) = self.length_scale {
             o.set(
@@ -229,7 +255,7 @@ pub fn set_load<P, R>(
 
 /// The nominal robot of a setup: its model file, or the bundled Panda.
 pub fn nominal<P, R>(setup: &Setup<P, R>) -> Result<Model, CliError> {
-    Ok(files::read_model_or_panda(setup.model.file.as_deref())?)
+    Ok(files::read_nominal(&setup.model)?)
 }
 
 /// Plans a setup and checks the seed against the model's limits (an error naming `--seed`).

@@ -58,10 +58,9 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &Vector7) -> Pose {
     let mut r = Matrix3::identity();
     let mut p = Vector3::zeros();
     for i in 0..NJ {
-        let joint = &model.joints[i];
-        p += r * joint.translation;
+        p += r * model.translations[i];
         // r · R_i · RotZ(q_i): RotZ only mixes the first two columns.
-        let w = joint.rotation.right_mul(&r);
+        let w = model.rotations[i].right_mul(&r);
         let (s, c) = q[i].sin_cos();
         let c0 = w.column(0) * c + w.column(1) * s;
         let c1 = w.column(1) * c - w.column(0) * s;

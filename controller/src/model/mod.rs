@@ -32,7 +32,7 @@ pub use kinematics::{
     forward_kinematics, tcp_jacobian, tcp_jdot_qdot, tcp_kinematics, Pose, TcpKinematics,
 };
 pub use load::{PayloadDescription, TcpDescription};
-pub(crate) use placement::{axis_frame, FixedRotation, JointFrame};
+pub(crate) use placement::{axis_frame, FixedRotation};
 pub use placement::{rot_x, rot_y, rot_z};
 
 /// Number of joints of the arm.
@@ -138,7 +138,8 @@ pub struct Model {
     /// Lower Cholesky factor L of each link's inertia about its CoM (I_c = L Lᵀ), for the CRBA.
     pub(crate) inertia_sqrt: [Matrix3<f64>; NJ],
     /// The fixed placement of each joint frame in the previous one; the joint turns about its z axis.
-    pub(crate) joints: [JointFrame; NJ],
+    pub(crate) rotations: [FixedRotation; NJ],
+    pub(crate) translations: [Vector3<f64>; NJ],
     /// The rotation from each link's frame in the file to its joint frame (z along the joint's axis):
     /// the identity for a joint about +z, a signed permutation for a joint about another coordinate axis.
     pub axis_frames: [Matrix3<f64>; NJ],
@@ -288,7 +289,7 @@ impl Model {
         // by A_iᵀ into it.
         let axis_frames: [Matrix3<f64>; NJ] = std::array::from_fn(|i| axis_frame(&j[i].axis()));
         let unturned = |a: &Matrix3<f64>| *a == Matrix3::identity();
-        let joints = std::array::from_fn(|i| {
+        let placements: [(FixedRotation, Vector3<f64>); NJ] = std::array::from_fn(|i| {
             let p = j[i].placement();
             let (mut r, mut t) = (p.r, p.p);
             if i > 0 && !unturned(&axis_frames[i - 1]) {
@@ -298,10 +299,7 @@ impl Model {
             if !unturned(&axis_frames[i]) {
                 r *= axis_frames[i];
             }
-            JointFrame {
-                rotation: FixedRotation::new(&r),
-                translation: t,
-            }
+            (FixedRotation::new(&r), t)
         });
         let last = &axis_frames[NJ - 1];
         let mut flange = desc.flange.pose();
@@ -380,7 +378,8 @@ impl Model {
             ready,
             friction,
             inertia_sqrt,
-            joints,
+            rotations: placements.map(|p| p.0),
+            translations: placements.map(|p| p.1),
             axis_frames,
             flange,
             tcp,

@@ -1,30 +1,24 @@
-//! The fixed placements of the joint frames and the rotations they are made of: a signed permutation where
-//! the placement allows it (the fast path of the forward kinematics), else a 3×3 matrix.
+//! The rotations the fixed placements of the joint frames are made of: the identity and RotX(±π/2) with
+//! their columns fixed (the fast path of the forward kinematics), else a 3×3 matrix.
 
 use nalgebra::{Matrix3, Vector3};
 
-/// The fixed placement of a joint frame in the previous one.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct JointFrame {
-    pub(crate) rotation: FixedRotation,
-    pub(crate) translation: Vector3<f64>,
-}
-
-/// A fixed rotation. Most arms (the Panda among them) place their joints with rotations that are signed
-/// permutations (DH twists of 0 and ±π/2, URDF rpy of multiples of π/2): then `r · R` picks and negates
-/// columns of `r`, no multiplication.
+/// A fixed rotation. Most arms (the Panda among them) place their joints with the DH twists 0 and ±π/2 (as
+/// URDF: rpy (±π/2, 0, 0) written exactly): then `r · R` picks and negates columns of `r`, no multiplication.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum FixedRotation {
-    /// Column k of `R` is `sign[k]` times the basis vector `from[k]`.
-    SignedPermutation {
-        from: [usize; 3],
-        sign: [f64; 3],
-    },
+    /// The three rotations of modified-DH twists 0 and ±π/2 (most arms' every joint), with their columns
+    /// fixed at compile time.
+    Identity,
+    XQuarterTurn,
+    XMinusQuarterTurn,
+    /// Any other rotation (other signed permutations included: picking their columns at run time costs as
+    /// much as the product, measured).
     General(Matrix3<f64>),
 }
 
 impl FixedRotation {
-    /// A rotation within 1e-12 of a signed permutation becomes that permutation exactly.
+    /// A rotation within 1e-12 of the identity or of RotX(±π/2) becomes that rotation exactly.
     pub(crate) fn new(m: &Matrix3<f64>) -> FixedRotation {
         let mut from = [0; 3];
         let mut sign = [0.0; 3];
@@ -39,24 +33,29 @@ impl FixedRotation {
             from[k] = i;
             sign[k] = c[i].signum();
         }
-        FixedRotation::SignedPermutation { from, sign }
+        match (from, sign) {
+            ([0, 1, 2], [1.0, 1.0, 1.0]) => FixedRotation::Identity,
+            ([0, 2, 1], [1.0, 1.0, -1.0]) => FixedRotation::XQuarterTurn,
+            ([0, 2, 1], [1.0, -1.0, 1.0]) => FixedRotation::XMinusQuarterTurn,
+            _ => FixedRotation::General(*m),
+        }
     }
 
     /// `r · R`.
     #[inline(always)]
     pub(crate) fn right_mul(&self, r: &Matrix3<f64>) -> Matrix3<f64> {
         match self {
-            FixedRotation::SignedPermutation { from, sign } => {
-                let col = |k: usize| {
-                    let c = r.column(from[k]);
-                    if sign[k] > 0.0 {
-                        c.into_owned()
-                    } else {
-                        -c
-                    }
-                };
-                Matrix3::from_columns(&[col(0), col(1), col(2)])
-            }
+            FixedRotation::Identity => *r,
+            FixedRotation::XQuarterTurn => Matrix3::from_columns(&[
+                r.column(0).into_owned(),
+                r.column(2).into_owned(),
+                -r.column(1),
+            ]),
+            FixedRotation::XMinusQuarterTurn => Matrix3::from_columns(&[
+                r.column(0).into_owned(),
+                -r.column(2),
+                r.column(1).into_owned(),
+            ]),
             FixedRotation::General(m) => r * m,
         }
     }

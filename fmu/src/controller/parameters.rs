@@ -142,7 +142,7 @@ impl Parameters {
                 return Ok(m.clone());
             }
         }
-        let m = Arc::new(load_nominal(setup.model.file.as_deref(), resources)?);
+        let m = Arc::new(load_nominal(&setup.model, resources)?);
         self.nominal = Some((setup.model.file.clone(), m.clone()));
         Ok(m)
     }

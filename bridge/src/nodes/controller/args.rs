@@ -183,8 +183,8 @@ impl ControllerArgs {
             Scenario::by_number(n).map_err(|e| NodeError::argument(format!("--scenario: {e}")))?;
         scenario.fill(file.as_ref(), &mut o, false);
         let mut setup: Setup = Setup::build(file.as_ref(), &o)?;
-        let nominal = files::read_model_or_panda(setup.model.file.as_deref())
-            .map_err(|e| NodeError::argument(e.to_string()))?;
+        let nominal =
+            files::read_nominal(&setup.model).map_err(|e| NodeError::argument(e.to_string()))?;
         if self
             .load
             .flags()?

@@ -25,7 +25,7 @@ pub fn to_urdf(model: &Model) -> String {
     for (i, (l, joint_name)) in model.links.iter().zip(&names).enumerate() {
         let inertia = &l.inertia;
         let next = if i + 1 < NJ {
-            model.joints[i + 1].translation
+            model.translations[i + 1]
         } else {
             model.flange.p
         };
@@ -57,8 +57,7 @@ pub fn to_urdf(model: &Model) -> String {
             );
         }
         let _ = writeln!(s, "  </link>");
-        let j = &model.joints[i];
-        let r = j.rotation.right_mul(&Matrix3::identity());
+        let r = model.rotations[i].right_mul(&Matrix3::identity());
         let parent = if i == 0 {
             "base".to_string()
         } else {
@@ -73,7 +72,7 @@ pub fn to_urdf(model: &Model) -> String {
             xml_escape(joint_name),
             xml_escape(&parent),
             xml_escape(&link_name(i)),
-            v(&j.translation),
+            v(&model.translations[i]),
             rpy(&r),
             lim.q_min[i],
             lim.q_max[i],
