@@ -313,3 +313,47 @@ fn a_urdf_model_file_gives_the_same_arm_as_the_bundled_model() {
         "{err}"
     );
 }
+
+#[test]
+fn the_urdf_flags_pick_the_tcp_and_the_chain_and_refuse_a_toml_model() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_urdf_flags");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("panda_dh.urdf");
+    std::fs::write(&file, urdf::to_urdf(&Model::panda())).unwrap();
+    let file = file.to_str().unwrap();
+    let t_nom = |args: &[&str]| -> (i32, Option<f64>, String) {
+        let out = dir.join("plan.json");
+        let mut a = vec!["plan", "--out", out.to_str().unwrap()];
+        a.extend_from_slice(args);
+        let (code, _, err) = tspvc(&a);
+        let t = (code == 0).then(|| {
+            let v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+            v["T_nom"].as_f64().unwrap()
+        });
+        (code, t, err)
+    };
+    // The URDF Panda with the bundled model's TCP and ready pose (a URDF has neither) plans the paper's
+    // circle as the bundled model does.
+    let (_, bundled, _) = t_nom(&[]);
+    let seed = "0,-0.3,0,-2.2,0,2.0,0.7853981633974483";
+    let (code, urdf_t, err) = t_nom(&["--model", file, "--tcp-offset", "0.1034", "--seed", seed]);
+    assert_eq!(code, 0, "{err}");
+    let (bundled, urdf_t) = (bundled.unwrap(), urdf_t.unwrap());
+    assert!((bundled - urdf_t).abs() < 1e-9, "{bundled} vs {urdf_t}");
+    // The tip link names the chain's end: 5 moving joints up to the 5th link.
+    let (code, _, err) = t_nom(&["--model", file, "--tip-link", "panda_joint5_link"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("5 moving joints"), "{err}");
+    // A TCP frame that is not fixed to the last link.
+    let (code, _, err) = t_nom(&["--model", file, "--tcp-frame", "panda_joint2_link"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("tcp_frame") && err.contains("panda_joint2_link"),
+        "{err}"
+    );
+    // The URDF flags on the bundled (TOML) model: named.
+    let (code, _, err) = t_nom(&["--tip-link", "flange"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("tip_link") && err.contains("URDF"), "{err}");
+}

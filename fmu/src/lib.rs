@@ -67,6 +67,34 @@ pub fn finite_or_1e300(x: f64) -> f64 {
 }
 
 #[cfg(test)]
+mod resource_tests {
+    use super::load_nominal;
+    use tspvc_controller::model::{urdf, Model};
+    use tspvc_controller::setup::ModelSection;
+
+    #[test]
+    fn a_relative_model_file_is_found_in_the_resources_folder() {
+        let dir = std::env::temp_dir().join(format!("tspvc-fmu-res-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("arm.urdf"), urdf::to_urdf(&Model::panda())).unwrap();
+        let section = ModelSection {
+            file: Some("arm.urdf".into()),
+            ..ModelSection::default()
+        };
+        let m = load_nominal(&section, Some(&dir)).unwrap();
+        assert_eq!(m.joint_names(), Model::panda().joint_names());
+        // Not there and not in the working directory: the error names the file.
+        let missing = ModelSection {
+            file: Some("nowhere.urdf".into()),
+            ..ModelSection::default()
+        };
+        let e = load_nominal(&missing, Some(&dir)).unwrap_err().to_string();
+        assert!(e.contains("nowhere.urdf"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[cfg(test)]
 mod tests {
     //! The two models' tables against their get/set code, without an importer.
     use crate::controller::ControllerFmu;
