@@ -754,3 +754,57 @@ fn a_safety_stop_of_the_plant_is_reported_and_ends_its_session() {
     // the arm by more than one tick of the rate limit, and the limiter clipped them.
     assert!(counter(&s, "rate_limited_steps") > 0, "{s}");
 }
+
+#[test]
+fn both_nodes_run_an_arm_from_its_urdf_with_its_joint_names() {
+    let dir = scratch("urdf_arm");
+    let port = 17131;
+    // The bundled Panda written as URDF, its joints renamed: the JointState names are the URDF's, and the
+    // controller takes the plant's state only if they are its model's.
+    let urdf =
+        tspvc_controller::model::urdf::to_urdf(&Model::panda()).replace("panda_joint", "arm_joint");
+    fs::write(dir.join("arm.urdf"), urdf).unwrap();
+    let ready = Model::panda().ready;
+    let q0: Vec<String> = ready.iter().map(|v| format!("{v:?}")).collect();
+    fs::write(
+        dir.join("setup.toml"),
+        format!(
+            "[model]\nfile = \"arm.urdf\"\ntcp_offset = 0.1034\n[plan]\nseed = [{}]\n",
+            q0.join(", ")
+        ),
+    )
+    .unwrap();
+    let arm = dir.join("arm.urdf");
+    let arm = arm.to_str().unwrap();
+    let q0 = q0.join(",");
+    let mut p = plant(
+        &dir,
+        port,
+        &[
+            "--model",
+            arm,
+            "--tcp-offset",
+            "0.1034",
+            "--q0",
+            &q0,
+            "--command-timeout-ms",
+            "20000",
+        ],
+    );
+    let setup = dir.join("setup.toml");
+    let mut c = controller(
+        &dir,
+        port,
+        &[
+            "--config",
+            setup.to_str().unwrap(),
+            "--state-timeout-ms",
+            "20000",
+        ],
+    );
+    let status = c.wait(LONG);
+    assert!(status.success(), "controller:\n{}", c.stderr());
+    let r = c.json();
+    assert_eq!(r["metrics"]["completed"], true, "{r}");
+    assert!(p.stop().success(), "plant:\n{}", p.stderr());
+}

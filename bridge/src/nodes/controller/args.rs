@@ -61,6 +61,10 @@ pub struct ControllerArgs {
     /// plant's option.
     #[arg(long)]
     pub scenario: Option<u8>,
+    /// The robot's model file (TOML, a URDF, or a TOML file for a URDF) [model.file; default: the bundled
+    /// Panda]; give the plant node the same.
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
     /// Lengths of the controller's model x this [model.length_scale; default 1.05, the paper's].
     #[arg(long)]
     pub model_length_scale: Option<f64>,
@@ -157,6 +161,9 @@ impl ControllerArgs {
         }
         if let Some(v) = self.model_length_scale {
             o.set("model.length_scale", positive("--model-length-scale", v)?);
+        }
+        if let Some(f) = &self.model {
+            o.set("model.file", f.to_string_lossy().into_owned());
         }
         if let Some(t) = self.tcp {
             o.set("controller.measured_pose", t == TcpSource::Measured);

@@ -54,6 +54,10 @@ pub struct PlantArgs {
     /// One step per millisecond of wall clock, the latest command held.
     #[arg(long)]
     pub realtime: bool,
+    /// The robot: a model file (TOML, a URDF, or a TOML file for a URDF); the bundled Panda when absent. The
+    /// JointState names are its joint names.
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<std::path::PathBuf>,
     /// The paper's scenario: 1 (plant masses nominal) or 2 (masses x 1.1) [plant.mass_scale].
     #[arg(long)]
     pub scenario: Option<u8>,
@@ -365,13 +369,19 @@ pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     .set(&mut o)?;
     let flags = a.load.flags()?;
     if !flags.is_empty() {
-        let base = Model::panda()
+        let base = nominal_of(a)?
             .payload()
             .copied()
             .unwrap_or(PayloadDescription::NONE);
         o.set_serialized("plant.payload", &flags.on(base)?)?;
     }
     Ok(Setup::<PlantConfig, NoTable>::build(None, &o)?.plant)
+}
+
+/// The robot of `--model`, or the bundled Panda.
+fn nominal_of(a: &PlantArgs) -> Result<Model, NodeError> {
+    tspvc_controller::files::read_model_or_panda(a.model.as_deref())
+        .map_err(|e| NodeError::argument(format!("--model: {e}")))
 }
 
 /// Runs the plant node until `stop` (SIGINT) or `--duration`; prints the summary JSON on stdout.
@@ -390,7 +400,7 @@ pub fn run(a: &PlantArgs, stop: &AtomicBool) -> Result<PlantStatus, NodeError> {
             a.safe_damping
         )));
     }
-    let nominal = Model::panda();
+    let nominal = nominal_of(a)?;
     let q0 = match &a.q0 {
         Some(t) => parse_joint_vector(t).map_err(|e| NodeError::argument(format!("--q0: {e}")))?,
         None => nominal.ready,
