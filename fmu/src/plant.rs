@@ -20,6 +20,7 @@ use tspvc_plant_sim::plant::{Plant, PlantConfig};
 /// The variables of the plant FMU.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Key {
+    ModelFile,
     Q0(usize),
     Dq0(usize),
     MassScale,
@@ -101,6 +102,8 @@ pub struct PlantFmu {
     dq_noise_std: f64,
     noise_seed: u64,
     integrator_step: f64,
+    /// The `model_file` parameter ("": the bundled Panda).
+    model_file: String,
     tau: [f64; NJ],
     sim: Option<Sim>,
 }
@@ -136,10 +139,14 @@ impl PlantFmu {
         })
     }
 
-    /// The robot the plant simulates: `resources/panda.toml` (else the bundled Panda) with the parameter
-    /// `tcp_offset` when set.
+    /// The robot the plant simulates: the `model_file` parameter's, else `resources/panda.toml` (else the
+    /// bundled Panda), with the parameter `tcp_offset` when set.
     fn nominal(&self, ctx: &Ctx) -> Result<Model, FmuError> {
-        let m = load_nominal(&Default::default(), ctx.resources)?;
+        let section = tspvc_controller::setup::ModelSection {
+            file: (!self.model_file.is_empty()).then(|| self.model_file.clone().into()),
+            ..Default::default()
+        };
+        let m = load_nominal(&section, ctx.resources)?;
         Ok(match self.tcp_offset {
             Some(off) => m.with_tcp_offset(off)?,
             None => m,
@@ -181,7 +188,16 @@ impl FmuModel for PlantFmu {
         let tcp = panda.description.tcp_offset;
         let load = panda.payload().copied().unwrap_or(PayloadDescription::NONE);
         let mut t = Table::new();
-        t.reals(
+        t.string(
+            "model_file",
+            Key::ModelFile,
+            PARAMETER,
+            Some(""),
+            "The robot: a model file (TOML, a URDF, or a TOML file for a URDF), a path or a name in the \
+             FMU's resources/ folder; empty: the bundled Panda. Setting it sets q0 to its ready pose: set q0 \
+             after it",
+        )
+        .reals(
             "q0",
             NJ,
             Key::Q0,
@@ -377,6 +393,7 @@ impl FmuModel for PlantFmu {
             dq_noise_std: d.dq_noise_std,
             noise_seed: d.noise_seed,
             integrator_step: d.dt,
+            model_file: String::new(),
             tau: [0.0; NJ],
             sim: None,
         }
@@ -499,6 +516,33 @@ impl FmuModel for PlantFmu {
         }
         self.sim = None;
         Ok(())
+    }
+
+    fn get_string(&mut self, key: Key, _ctx: &Ctx) -> Result<String, FmuError> {
+        match key {
+            Key::ModelFile => Ok(self.model_file.clone()),
+            other => Err(FmuError::not_of_type(other, "String")),
+        }
+    }
+
+    fn set_string(&mut self, key: Key, v: &str, ctx: &Ctx) -> Result<(), FmuError> {
+        if key != Key::ModelFile {
+            return Err(FmuError::not_of_type(key, "String"));
+        }
+        let before = std::mem::replace(&mut self.model_file, v.to_owned());
+        // Read it now, so that a bad file is an error of this call.
+        match self.nominal(ctx) {
+            Ok(m) => {
+                self.q0 = std::array::from_fn(|i| m.ready[i]);
+                self.sim = None;
+                ctx.log.event(|| format!("model_file: {} ({})", v, m.name));
+                Ok(())
+            }
+            Err(e) => {
+                self.model_file = before;
+                Err(e)
+            }
+        }
     }
 
     fn set_boolean(&mut self, key: Key, v: bool, _ctx: &Ctx) -> Result<(), FmuError> {

@@ -513,3 +513,35 @@ fn the_torque_rate_bounds_parameter_keeps_every_step_of_tau_inside_the_robot_s_b
         "with the bounds tau moved {bounded} N m in one step"
     );
 }
+
+#[test]
+fn the_plant_fmu_simulates_the_arm_of_its_model_file_a_urdf_too() {
+    use tspvc_controller::model::{urdf, Model};
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("plant_fmu_urdf");
+    std::fs::create_dir_all(&dir).unwrap();
+    // The Panda written as URDF, its ready pose moved (so that q0 shows where it came from).
+    let file = dir.join("arm.toml");
+    std::fs::write(dir.join("arm.urdf"), urdf::to_urdf(&Model::panda())).unwrap();
+    std::fs::write(
+        &file,
+        "urdf = \"arm.urdf\"\nname = \"arm\"\nready = [0, -0.5, 0, -2.0, 0, 1.5, 0]\n",
+    )
+    .unwrap();
+    let f = load(PLANT);
+    let p = f.instantiate("p", false);
+    assert_eq!(p.set("model_file", file.to_str().unwrap()), OK);
+    assert_eq!(p.setup(0.0, None), OK);
+    assert_eq!(p.enter_init(), OK);
+    assert_eq!(p.reals("q0", NJ), vec![0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.0]);
+    assert_eq!(p.exit_init(), OK);
+    // Gravity alone for 10 ms: the arm moves.
+    assert_eq!(p.do_step(0.0, 0.01), OK);
+    let q = p.reals("q", NJ);
+    assert!((q[1] - (-0.5)).abs() > 1e-6, "the arm moved: {q:?}");
+    // A file that is not there: an error naming it, and the parameter keeps its value.
+    let bad = f.instantiate("bad", false);
+    let s = bad.set("model_file", "no/such/arm.urdf");
+    assert_ne!(s, OK);
+    let e = bad.last_error().unwrap_or_default();
+    assert!(e.contains("no/such/arm.urdf"), "{e}");
+}
