@@ -37,8 +37,8 @@ pub use error::RecorderError;
 pub use foxglove::{frame_transform_json, pose_in_frame_json, tick_schema, time_to_ns};
 pub use mcap::{ChannelId, Compression, McapRecorder, RecorderOptions, RecorderStats, Schema};
 pub use ticks::{
-    join_tick_writer, spawn_tick_writer, spawn_tick_writer_with, TickChannels, TickRecorder,
-    TickSender, TickWriterHandle, TICK_QUEUE,
+    join_tick_writer, spawn_tick_writer, spawn_tick_writer_drawing, spawn_tick_writer_with,
+    TickChannels, TickRecorder, TickSender, TickWriterHandle, TICK_QUEUE,
 };
 
 /// The schema encoding of a JSON Schema (Foxglove, MCAP registry).

@@ -300,7 +300,19 @@ pub fn spawn_tick_writer_with(
     path: impl AsRef<Path>,
     options: &RecorderOptions,
 ) -> Result<(TickSender, TickWriterHandle), RecorderError> {
+    spawn_tick_writer_drawing(path, options, None)
+}
+
+/// [`spawn_tick_writer_with`], the file drawing `robot` too ([`TickRecorder::with_robot`]).
+pub fn spawn_tick_writer_drawing(
+    path: impl AsRef<Path>,
+    options: &RecorderOptions,
+    robot: Option<&Model>,
+) -> Result<(TickSender, TickWriterHandle), RecorderError> {
     let mut rec = TickRecorder::create_with(path, options)?;
+    if let Some(m) = robot {
+        rec = rec.with_robot(m)?;
+    }
     let path = rec.recorder.path().to_path_buf();
     let (tx, rx) = mpsc::sync_channel::<TickRecord>(TICK_QUEUE);
     let dropped = Arc::new(AtomicU64::new(0));

@@ -118,12 +118,14 @@ def test_recorded_mcap_has_every_channel_schema_and_count(bridge_bin, tmp_path):
         assert seen == counts
         assert frames == {"tcp_measured", "tcp_desired"}
 
-    # The controller's own recording (--record): tspvc-record's tick channels, one tick per command.
+    # The controller's own recording (--record): tspvc-record's tick channels, one tick per command, and the
+    # arm: its URDF once on /robot_description and its 7 links and flange on /tf every tick.
     with open(tmp_path / "ticks.mcap", "rb") as f:
         s2 = make_reader(f).get_summary()
         n2 = {s2.channels[i].topic: n for i, n in s2.statistics.channel_message_counts.items()}
     assert n2["/tspvc/joint_states"] == commands == n2["/tspvc/effort_command"] == n2["/tspvc/diagnostics"]
-    assert n2["/tf"] == 2 * commands
+    assert n2["/tf"] == (2 + 8) * commands
+    assert n2["/robot_description"] == 1
     assert {s2.schemas[c.schema_id].name for c in s2.channels.values()} == {
         "tspvc.JointState", "tspvc.EffortCommand", "foxglove.PoseInFrame", "tspvc.Diagnostics",
-        "foxglove.FrameTransform"}
+        "foxglove.FrameTransform", "std_msgs/msg/String"}

@@ -45,11 +45,12 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tspvc_controller::approach::{Approach, ApproachConfig};
 use tspvc_controller::controller::{Controller, Phase};
+use tspvc_controller::files;
 use tspvc_controller::law::ControlLaw;
 use tspvc_controller::model::Data;
 use tspvc_fmi_host::law::FmuLaw;
 use tspvc_plant_sim::run::{MetricsAccumulator, RunLimits};
-use tspvc_record::{join_tick_writer, spawn_tick_writer, Stage};
+use tspvc_record::{join_tick_writer, spawn_tick_writer_drawing, Stage};
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::Wait;
 
@@ -297,7 +298,16 @@ fn control(
         stop_on_violation: false,
     };
     let recorder = match &a.record {
-        Some(p) => Some(spawn_tick_writer(p)?),
+        Some(p) => {
+            // The file draws the robot without the controller model's errors (the plant's arm).
+            let robot = files::read_nominal(&s.setup.model)
+                .map_err(|e| NodeError::argument(e.to_string()))?;
+            Some(spawn_tick_writer_drawing(
+                p,
+                &Default::default(),
+                Some(&robot),
+            )?)
+        }
         None => None,
     };
     let (sender, writer) = match recorder {
