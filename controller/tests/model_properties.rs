@@ -165,11 +165,14 @@ fn model_file_errors_name_what_is_wrong_and_where() {
     // Missing field.
     let e = msg(edited(|s| s.replacen("mass = 0.646926", "", 1)));
     assert!(e.contains("edited.toml") && e.contains("mass"), "{e}");
-    // A [tcp] table beside a non-zero tcp_offset.
-    let e = msg(edited(|s| {
-        format!("{s}\n[tcp]\nposition = [0.0, 0.0, 0.2]\n")
-    }));
-    assert!(e.contains("tcp_offset") && e.contains("[tcp]"), "{e}");
+    // A [tcp] frame with the file's tcp_offset: the TCP lies that far along the frame's z axis.
+    let m = edited(|s| {
+        format!("{s}\n[tcp]\nposition = [0.0, 0.0, 0.2]\nrpy = [1.5707963267948966, 0.0, 0.0]\n")
+    })
+    .unwrap();
+    let t = m.tcp_in_flange();
+    let want = nalgebra::Vector3::new(0.0, -0.1034, 0.2);
+    assert!((t.p - want).norm() < 1e-12, "{:?}", t.p);
     // Wrong count.
     let e = msg(edited(|s| {
         let cut = s.rfind("[[joint]]").unwrap();

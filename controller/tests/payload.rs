@@ -174,9 +174,13 @@ fn bad_loads_and_tcps_are_errors_naming_the_entry() {
     assert!(e.contains("triangle"), "{e}");
     let e = msg(with("[payload]\nmass = 1.0\ncom = [0.0, 0.0]\n"));
     assert!(e.contains("com"), "{e}");
-    // Both TCP forms at once.
-    let e = msg(with("[tcp]\nposition = [0.0, 0.0, 0.2]\n"));
-    assert!(e.contains("tcp") && e.contains("not both"), "{e}");
+    // A TCP, a load and gravity no arm has.
+    let e = msg(with("[tcp]\nposition = [0.0, 0.0, 200.0]\n"));
+    assert!(e.contains("tcp.position[2]") && e.contains("beyond"), "{e}");
+    let e = msg(with("[payload]\nmass = 1e300\n"));
+    assert!(e.contains("payload.mass") && e.contains("1e4"), "{e}");
+    let e = msg(PANDA_TOML.replace("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, 0.0, -1e9]"));
+    assert!(e.contains("gravity[2]"), "{e}");
     let e = PayloadDescription::from_toml_str("[payload]\nmas = 1.0\n", "p.toml")
         .unwrap_err()
         .to_string();

@@ -259,7 +259,7 @@ fn every_loader_error_names_what_is_wrong_and_where() {
             none.clone(),
             &[],
         ),
-        (good.clone(), UrdfOptions { tip_link: Some("nowhere".into()), ..Default::default() }, &["--tip-link", "no link nowhere"]),
+        (good.clone(), UrdfOptions { tip_link: Some("nowhere".into()), ..Default::default() }, &["tip_link", "no link nowhere"]),
         (good.clone(), UrdfOptions { tip_link: Some("l4".into()), ..Default::default() }, &["has 5 moving joints", "takes 7"]),
         (
             good.replace("<inertia ixx=\"0.002\" ixy=\"0\"", "<inertia ixx=\"-0.002\" ixy=\"0\""),
@@ -275,6 +275,16 @@ fn every_loader_error_names_what_is_wrong_and_where() {
             good.replace("<axis xyz=\"0 -1 0\"/>", "<axis xyz=\"0 0 0\"/>"),
             none.clone(),
             &["joint j2", "axis"],
+        ),
+        (
+            good.replace("</robot>", "<link name=\"l3\"/></robot>"),
+            none.clone(),
+            &["link l3 (line", "defined twice"],
+        ),
+        (
+            good.replacen("lower=\"-2.5\" upper=\"2.5\"", "", 1),
+            none.clone(),
+            &["joint j0 (line", "lower 0 is not below upper 0"],
         ),
     ];
     for (k, (text, opts, needles)) in cases.iter().enumerate() {

@@ -194,8 +194,9 @@ impl FmuModel for PlantFmu {
             PARAMETER,
             Some(""),
             "The robot: a model file (TOML, a URDF, or a TOML file for a URDF), a path or a name in the \
-             FMU's resources/ folder; empty: the bundled Panda. Setting it sets q0 to its ready pose: set q0 \
-             after it",
+             FMU's resources/ folder; empty: the bundled Panda. Setting it to another file sets q0 to its \
+             ready pose: set q0, tcp_offset and the payload after it (their start values are the bundled \
+             Panda's)",
         )
         .reals(
             "q0",
@@ -528,6 +529,9 @@ impl FmuModel for PlantFmu {
     fn set_string(&mut self, key: Key, v: &str, ctx: &Ctx) -> Result<(), FmuError> {
         if key != Key::ModelFile {
             return Err(FmuError::not_of_type(key, "String"));
+        }
+        if v == self.model_file {
+            return Ok(());
         }
         let before = std::mem::replace(&mut self.model_file, v.to_owned());
         // Read it now, so that a bad file is an error of this call.

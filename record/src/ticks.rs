@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
 use std::thread::JoinHandle;
-use tspvc_controller::model::{forward_kinematics, urdf, Data, Model};
+use tspvc_controller::model::{forward_kinematics, urdf, Data, Model, Pose};
 use tspvc_plant_sim::run::TickRecord;
 
 /// The project's channels registered on a [`McapRecorder`], and a reused serialisation buffer.
@@ -214,9 +214,18 @@ impl TickRecorder {
         if let Some(robot) = &mut self.robot {
             forward_kinematics(&robot.model, &mut robot.data, &r.q);
             let ns = time_to_ns(r.time);
-            let frames = robot.data.o_m.iter().chain([&robot.data.flange]);
+            // Each link in its parent link, the tree of the URDF (base, then link by link, the flange last).
+            let d = &robot.data;
+            let frames = d.o_m.iter().chain([&d.flange]);
+            let mut parent: (&str, Pose) = (FRAME_BASE, Pose::default());
             for (link, pose) in robot.links.iter().zip(frames) {
-                let tf = FrameTransformMsg::new(ns, FRAME_BASE, link, &pose.p, quat(&pose.r));
+                let inv_r = parent.1.r.transpose();
+                let rel = Pose {
+                    r: inv_r * pose.r,
+                    p: inv_r * (pose.p - parent.1.p),
+                };
+                let tf = FrameTransformMsg::new(ns, parent.0, link, &rel.p, quat(&rel.r));
+                parent = (link, *pose);
                 let tf_channel = self.channels.tf;
                 self.channels
                     .put(&mut self.recorder, tf_channel, TOPIC_TF, ns, &tf)?;

@@ -514,7 +514,8 @@ fn a_recording_with_the_robot_carries_its_urdf_and_a_transform_per_link() {
     r.finish().unwrap();
     let read = Model::from_urdf_str(&text, "robot_description", &Default::default()).unwrap();
     assert_eq!(read.joint_names(), model.joint_names());
-    // /tf: the two TCP frames and the 7 links + flange each tick, each link at its forward kinematics.
+    // /tf: the two TCP frames and the 7 links + flange each tick, each link in its parent link (the URDF's
+    // tree) at the forward kinematics.
     let tf: Vec<Value> = all
         .iter()
         .filter(|m| m.0 == TOPIC_TF)
@@ -529,8 +530,14 @@ fn a_recording_with_the_robot_carries_its_urdf_and_a_transform_per_link() {
             .iter()
             .find(|m| m["child_frame_id"] == link.as_str())
             .unwrap_or_else(|| panic!("no transform of {link}"));
-        assert_eq!(m["parent_frame_id"], FRAME_BASE);
-        let p = if k < 7 { d.o_m[k].p } else { d.flange.p };
+        let world = |k: usize| if k < 7 { d.o_m[k] } else { d.flange };
+        let (parent, p) = if k == 0 {
+            (FRAME_BASE.to_string(), world(0).p)
+        } else {
+            let up = world(k - 1);
+            (links[k - 1].clone(), up.r.transpose() * (world(k).p - up.p))
+        };
+        assert_eq!(m["parent_frame_id"], parent.as_str());
         let t = &m["translation"];
         for (axis, want) in ["x", "y", "z"].iter().zip(p.iter()) {
             assert_close(&t[axis], *want);

@@ -18,7 +18,11 @@ fn check_placement(
     let finite = |name: &str, v: f64| {
         if !v.is_finite() {
             Err((at(name), format!("must be finite, got {v}")))
-        } else if v.abs() > MAX_LENGTH && !name.contains("rpy") && name != "alpha" {
+        } else if v.abs() > MAX_LENGTH
+            && !name.contains("rpy")
+            && name != "alpha"
+            && name != "theta_offset"
+        {
             Err((
                 at(name),
                 format!("{v} m is beyond what an arm has (at most {MAX_LENGTH} m)"),
@@ -88,19 +92,23 @@ pub(super) fn validate(desc: &ModelDescription, file: &str) -> Result<(), ModelE
             Err(err(field, format!("must be finite, got {v}")))
         }
     };
-    for (k, g) in desc.gravity.iter().enumerate() {
-        finite(format!("gravity[{k}]"), *g)?;
-    }
-    finite("tcp_offset".into(), desc.tcp_offset)?;
-    if let Some(t) = &desc.tcp {
-        if desc.tcp_offset != 0.0 {
+    let bounded = |field: String, v: f64, max: f64, unit: &str| {
+        finite(field.clone(), v)?;
+        if v.abs() > max {
             return Err(err(
-                "tcp".into(),
-                "give the TCP either as `tcp_offset` or as a [tcp] table, not both".into(),
+                field,
+                format!("{v} is beyond what an arm has (at most {max:e} {unit} here)"),
             ));
         }
+        Ok(())
+    };
+    for (k, g) in desc.gravity.iter().enumerate() {
+        bounded(format!("gravity[{k}]"), *g, 1e3, "m/s^2")?;
+    }
+    bounded("tcp_offset".into(), desc.tcp_offset, MAX_LENGTH, "m")?;
+    if let Some(t) = &desc.tcp {
         for (k, v) in t.position.iter().enumerate() {
-            finite(format!("tcp.position[{k}]"), *v)?;
+            bounded(format!("tcp.position[{k}]"), *v, MAX_LENGTH, "m")?;
         }
         for (k, v) in t.rpy.iter().enumerate() {
             finite(format!("tcp.rpy[{k}]"), *v)?;

@@ -217,11 +217,12 @@ pub struct ModelDescription {
     pub name: String,
     /// Gravity vector in the base frame (m/s²).
     pub gravity: [f64; 3],
-    /// Offset of the tool centre point along the flange z-axis (m), flange orientation kept; 0 when absent.
-    /// Exclusive with `[tcp]`.
+    /// Offset of the tool centre point along the z axis of the TCP frame (`[tcp]`, else the flange) (m),
+    /// orientation kept; 0 when absent.
     #[serde(default)]
     pub tcp_offset: f64,
-    /// The TCP as a full pose in the flange frame; exclusive with a nonzero `tcp_offset`.
+    /// The TCP frame as a full pose in the flange frame; with a nonzero `tcp_offset` the TCP lies that far
+    /// along this frame's z axis.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tcp: Option<TcpDescription>,
     /// An end-effector load fixed to the flange (mass, centre of mass in the flange frame, inertia about the
@@ -238,6 +239,16 @@ pub struct ModelDescription {
 }
 
 impl ModelDescription {
+    /// The TCP in the flange frame: the `[tcp]` frame (the flange's when absent), moved `tcp_offset` along
+    /// its z axis.
+    pub fn tcp_pose(&self) -> Pose {
+        let frame = self.tcp.map_or_else(Pose::default, |t| t.pose());
+        Pose {
+            r: frame.r,
+            p: frame.p + frame.r.column(2) * self.tcp_offset,
+        }
+    }
+
     /// Parses a TOML model description; `file` names the source in error messages.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ModelError> {
         toml::from_str(text).map_err(|e| ModelError::Parse {

@@ -86,20 +86,26 @@ impl PayloadDescription {
     /// can have (each principal moment at most the sum of the other two). The error names the entry.
     pub fn check(&self) -> Result<(), (String, String)> {
         let bad = |f: &str, m: String| Err((format!("payload.{f}"), m));
-        if !(self.mass.is_finite() && self.mass >= 0.0) {
+        if !(self.mass.is_finite() && (0.0..=1e4).contains(&self.mass)) {
             return bad(
                 "mass",
-                format!("must be a finite mass ≥ 0 kg, got {}", self.mass),
+                format!("must be a finite mass from 0 to 1e4 kg, got {}", self.mass),
             );
         }
         for (k, c) in self.com.iter().enumerate() {
-            if !c.is_finite() {
-                return bad(&format!("com[{k}]"), format!("must be finite, got {c}"));
+            if !(c.is_finite() && c.abs() <= 100.0) {
+                return bad(
+                    &format!("com[{k}]"),
+                    format!("must be finite and at most 100 m, got {c}"),
+                );
             }
         }
         let m = self.inertia.matrix();
-        if m.iter().any(|v| !v.is_finite()) {
-            return bad("inertia", "entries must be finite".into());
+        if m.iter().any(|v| !(v.is_finite() && v.abs() <= 1e4)) {
+            return bad(
+                "inertia",
+                "entries must be finite and at most 1e4 kg m^2".into(),
+            );
         }
         let mut ev = m.symmetric_eigenvalues();
         let scale = m.abs().max().max(1e-12);
@@ -160,6 +166,14 @@ pub(crate) fn merge_payload(link: &Link, flange: &Pose, load: &PayloadDescriptio
     let c_load = flange.p + flange.r * load.com();
     let i_load = flange.r * load.inertia.matrix() * flange.r.transpose();
     let mass = link.mass + load.mass;
+    if mass <= 0.0 {
+        // Two massless bodies (a URDF link with inertia but no mass): no centre of mass to combine about.
+        return Link {
+            mass,
+            com: link.com,
+            inertia: link.inertia + i_load,
+        };
+    }
     let com = (link.com * link.mass + c_load * load.mass) / mass;
     // Parallel axis: I_about_c = I_own + m (|d|² E − d dᵀ), d from c to the body's own centre of mass.
     let shift =

@@ -193,8 +193,9 @@ impl Model {
         Ok(Self::derive(d, self.length_scale, self.mass_scale))
     }
 
-    /// A copy with the TCP `offset` m along the flange z-axis (flange orientation kept), replacing the
-    /// description's TCP; not length-scaled.
+    /// A copy with the TCP `offset` m along the z axis of the model's TCP frame (its `[tcp]` pose, e.g. a
+    /// URDF's `tcp_frame`; the flange's when there is none), replacing the description's offset; not
+    /// length-scaled.
     pub fn with_tcp_offset(&self, offset: f64) -> Result<Model, ModelError> {
         if !offset.is_finite() {
             return Err(ModelError::Invalid {
@@ -205,7 +206,6 @@ impl Model {
         }
         let mut d = self.description.clone();
         d.tcp_offset = offset;
-        d.tcp = None;
         Ok(Self::derive(d, self.length_scale, self.mass_scale))
     }
 
@@ -216,13 +216,7 @@ impl Model {
 
     /// The TCP's pose in the flange frame.
     pub fn tcp_in_flange(&self) -> Pose {
-        match &self.description.tcp {
-            Some(t) => t.pose(),
-            None => Pose {
-                r: Matrix3::identity(),
-                p: Vector3::new(0.0, 0.0, self.description.tcp_offset),
-            },
-        }
+        self.description.tcp_pose()
     }
 
     /// A copy with every length scaled by `length_scale` (DH `a` and `d` of every row, the flange included,
@@ -362,14 +356,7 @@ impl Model {
         } else {
             None
         };
-        let tcp_local = match &desc.tcp {
-            Some(t) => t.pose(),
-            None => Pose {
-                r: Matrix3::identity(),
-                p: Vector3::new(0.0, 0.0, desc.tcp_offset),
-            },
-        };
-        let tcp = flange.compose(&tcp_local);
+        let tcp = flange.compose(&desc.tcp_pose());
         Model {
             name: desc.name.clone(),
             gravity: Vector3::from(desc.gravity),

@@ -62,8 +62,18 @@ pub fn description_from_urdf(
         },
         message,
     };
-    let links: HashMap<&str, &urdf_rs::Link> =
-        robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let mut links: HashMap<&str, &urdf_rs::Link> = HashMap::new();
+    for l in &robot.links {
+        if links.insert(l.name.as_str(), l).is_some() {
+            return Err(err("link", &l.name, "is defined twice".into()));
+        }
+    }
+    let mut joint_names = std::collections::HashSet::new();
+    for j in &robot.joints {
+        if !joint_names.insert(j.name.as_str()) {
+            return Err(err("joint", &j.name, "is defined twice".into()));
+        }
+    }
     let mut parent_joint: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
     let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
     for j in &robot.joints {
@@ -128,17 +138,19 @@ pub fn description_from_urdf(
             ));
         }
     }
-    // The links below `l` that a moving joint reaches, with the joint that leads there.
-    fn carries_moving(
-        l: &str,
-        children: &HashMap<&str, Vec<&urdf_rs::Joint>>,
-        moving: &dyn Fn(&urdf_rs::Joint) -> bool,
-    ) -> bool {
-        children.get(l).is_some_and(|cs| {
-            cs.iter()
-                .any(|j| moving(j) || carries_moving(&j.child.link, children, moving))
-        })
-    }
+    // Whether a moving joint lies below link `l` (walked with a stack: a deep chain cannot overflow it).
+    let carries_moving = |l: &str| -> bool {
+        let mut stack = vec![l];
+        while let Some(at) = stack.pop() {
+            for j in children.get(at).map(Vec::as_slice).unwrap_or(&[]) {
+                if moving(j) {
+                    return true;
+                }
+                stack.push(&j.child.link);
+            }
+        }
+        false
+    };
     // The path from the root: at each link the one child joint whose subtree moves, until none does (or the
     // tip link is reached).
     let tip_given = opts.tip_link.as_deref();
@@ -146,7 +158,7 @@ pub fn description_from_urdf(
         if !links.contains_key(t) {
             return Err(invalid(
                 file,
-                "--tip-link",
+                "tip_link",
                 format!("the file has no link {t}"),
             ));
         }
@@ -167,7 +179,7 @@ pub fn description_from_urdf(
             None => cs
                 .iter()
                 .copied()
-                .filter(|j| moving(j) || carries_moving(&j.child.link, &children, &moving))
+                .filter(|j| moving(j) || carries_moving(&j.child.link))
                 .collect(),
         };
         match next.as_slice() {
@@ -194,10 +206,9 @@ pub fn description_from_urdf(
                 "joint",
                 &j.name,
                 format!(
-                    "is {:?}; only revolute, continuous and fixed joints are supported",
-                    j.joint_type
-                )
-                .to_lowercase(),
+                    "is {}; only revolute, continuous and fixed joints are supported",
+                    type_name(&j.joint_type)
+                ),
             ));
         }
     }
@@ -240,11 +251,10 @@ pub fn description_from_urdf(
                         "joint",
                         &j.name,
                         format!(
-                            "is a {:?} joint off the chain from {root} to {tip}; fix it in place (type \
+                            "is a {} joint off the chain from {root} to {tip}; fix it in place (type \
                              \"fixed\") or choose another --tip-link",
-                            j.joint_type
-                        )
-                        .to_lowercase(),
+                            type_name(&j.joint_type)
+                        ),
                     ));
                 }
                 out.push((j.child.link.clone(), pose.compose(&origin_pose(&j.origin))));
@@ -305,6 +315,13 @@ pub fn description_from_urdf(
             urdf_rs::JointType::Continuous => (-CONTINUOUS_RANGE, CONTINUOUS_RANGE),
             _ => (j.limit.lower, j.limit.upper),
         };
+        if !(lower < upper) {
+            return Err(err(
+                "joint",
+                &j.name,
+                format!("<limit> lower {lower} is not below upper {upper} (a revolute joint needs its range)"),
+            ));
+        }
         if !(j.limit.velocity > 0.0 && j.limit.effort > 0.0) {
             return Err(err(
                 "joint",
@@ -377,6 +394,11 @@ pub fn description_from_urdf(
     })
 }
 
+/// A joint type as URDF writes it.
+fn type_name(t: &urdf_rs::JointType) -> String {
+    format!("{t:?}").to_lowercase()
+}
+
 /// The child link of the last moving joint of a path.
 fn path_end(path: &[&urdf_rs::Joint]) -> String {
     path.iter()
@@ -395,10 +417,16 @@ fn invalid(file: &str, field: &str, message: String) -> ModelError {
 
 /// Whether `target` lies below link `l`.
 fn is_above(l: &str, target: &str, children: &HashMap<&str, Vec<&urdf_rs::Joint>>) -> bool {
-    children.get(l).is_some_and(|cs| {
-        cs.iter()
-            .any(|j| j.child.link == target || is_above(&j.child.link, target, children))
-    })
+    let mut stack = vec![l];
+    while let Some(at) = stack.pop() {
+        for j in children.get(at).map(Vec::as_slice).unwrap_or(&[]) {
+            if j.child.link == target {
+                return true;
+            }
+            stack.push(&j.child.link);
+        }
+    }
+    false
 }
 
 fn origin_pose(o: &urdf_rs::Pose) -> Pose {

@@ -97,16 +97,8 @@ impl UrdfOverlay {
         if let Some(g) = self.gravity {
             d.gravity = g;
         }
-        if self.tcp_offset != 0.0 {
-            // Along the TCP frame's z axis: the flange's when no TCP frame is named.
-            match &mut d.tcp {
-                None => d.tcp_offset = self.tcp_offset,
-                Some(t) => {
-                    let p = t.pose();
-                    t.position = (p.p + p.r.column(2) * self.tcp_offset).into();
-                }
-            }
-        }
+        // Along the TCP frame's z axis (ModelDescription::tcp_pose): the flange's when no frame is named.
+        d.tcp_offset = self.tcp_offset;
         d.ready = self.ready.clone().or(d.ready);
         d.payload = self.payload.or(d.payload);
         for o in &self.joint {
