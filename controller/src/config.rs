@@ -257,10 +257,10 @@ impl Default for ControllerConfig {
             end_window: 0.01,
             creep_speed: 1e-2,
             end_speed_fraction: 0.5,
-            bound_skip_ratio: 1e-2,
+            bound_skip_ratio: DEFAULT_BOUND_SKIP_RATIO,
             feedforward: Feedforward::Secant,
             singular_damping: 0.0,
-            lookahead_ticks: 8,
+            lookahead_ticks: DEFAULT_LOOKAHEAD_TICKS,
             torque_rate_bounds: false,
             velocity_bounds: false,
             velocity_margin: 0.03,
@@ -268,6 +268,11 @@ impl Default for ControllerConfig {
         }
     }
 }
+
+/// The default `bound_skip_ratio`.
+pub const DEFAULT_BOUND_SKIP_RATIO: f64 = 1e-2;
+/// The default `lookahead_ticks` (ours; 0 is the paper's PVC).
+pub const DEFAULT_LOOKAHEAD_TICKS: usize = 8;
 
 /// The longest PVC look-ahead a configuration may ask for (ticks).
 pub const MAX_LOOKAHEAD_TICKS: usize = 1000;

@@ -161,8 +161,8 @@ pub struct LookaheadInput<'a> {
 
 impl<'a> LookaheadInput<'a> {
     /// The look-ahead at `(s, ṡ, Δt)` from the tick's torque rows and their bounds `[lo, hi]` on s̈, with the
-    /// defaults of [`crate::config::ControllerConfig`] (skip ratio, horizon) and no velocity rows; set the
-    /// fields for others.
+    /// default skip ratio and horizon ([`crate::config::DEFAULT_BOUND_SKIP_RATIO`],
+    /// [`crate::config::DEFAULT_LOOKAHEAD_TICKS`]) and no velocity rows; set the fields for others.
     pub fn new(
         table: &'a TorqueTable,
         (s, s_dot, dt): (f64, f64, f64),
@@ -170,7 +170,6 @@ impl<'a> LookaheadInput<'a> {
         (lo, hi): (f64, f64),
         u_scale: f64,
     ) -> Self {
-        let defaults = crate::config::ControllerConfig::default();
         LookaheadInput {
             table,
             s,
@@ -180,8 +179,8 @@ impl<'a> LookaheadInput<'a> {
             lo,
             hi,
             u_scale,
-            skip_ratio: defaults.bound_skip_ratio,
-            horizon: defaults.lookahead_ticks,
+            skip_ratio: crate::config::DEFAULT_BOUND_SKIP_RATIO,
+            horizon: crate::config::DEFAULT_LOOKAHEAD_TICKS,
             velocity: None,
         }
     }

@@ -70,10 +70,11 @@ impl Default for PlantConfig {
 }
 
 /// The robot's behaviours as a tool's flags give them (`tspvc run`, the bridge's plant node): each set one
-/// `[plant]` key as an override ([`PlantConfig::torque_rate_limit`], `safety_stop`, `dq_noise_std`,
-/// `noise_seed`, `tcp_offset`).
+/// `[plant]` key as an override ([`PlantConfig::friction`], `torque_rate_limit`, `safety_stop`,
+/// `dq_noise_std`, `noise_seed`, `tcp_offset`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BehaviourFlags<'a> {
+    pub friction: bool,
     pub torque_rate_limit: bool,
     pub safety_stop: bool,
     pub dq_noise: Option<f64>,
@@ -85,6 +86,9 @@ pub struct BehaviourFlags<'a> {
 impl BehaviourFlags<'_> {
     /// Sets the overrides; a bad value is an error naming its flag.
     pub fn set(&self, o: &mut tspvc_controller::setup::Overrides) -> Result<(), UsageError> {
+        if self.friction {
+            o.set("plant.friction", true);
+        }
         if self.torque_rate_limit {
             o.set("plant.torque_rate_limit", true);
         }

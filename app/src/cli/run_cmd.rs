@@ -174,6 +174,7 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
         );
     }
     BehaviourFlags {
+        friction: a.friction,
         torque_rate_limit: a.torque_rate_limit,
         safety_stop: a.safety_stop,
         dq_noise: a.dq_noise,
@@ -181,9 +182,6 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
         tcp_offset: a.plant_tcp_offset.map(|v| (v, "--plant-tcp-offset")),
     }
     .set(&mut o)?;
-    if a.friction {
-        o.set("plant.friction", true);
-    }
     let (setup, mut o): (RunSetup, _) = a.plan.build(o, Some(a.scenario.unwrap_or(1)), true)?;
     let flags = super::load_flags(
         "--plant-payload",

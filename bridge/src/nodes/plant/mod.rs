@@ -356,10 +356,8 @@ pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     if let Some(v) = a.length_scale {
         o.set("plant.length_scale", positive("--length-scale", v)?);
     }
-    if a.friction {
-        o.set("plant.friction", true);
-    }
     BehaviourFlags {
+        friction: a.friction,
         torque_rate_limit: a.torque_rate_limit,
         safety_stop: a.safety_stop,
         dq_noise: a.dq_noise,
