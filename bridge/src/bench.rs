@@ -6,7 +6,9 @@
 //!    this process, the same simulated time: steps per second, the controller's step time, and the plant's
 //!    round-trip time state published → command received (median, p99, max).
 //! 3. Realtime: a plant child (`plant --realtime`, 1 kHz wall clock) and the controller node (`--realtime`)
-//!    for `--realtime-seconds`: missed and late commands, overruns, and the round-trip times.
+//!    for `--realtime-seconds`, on an idle machine and again with a busy-loop process on every CPU: missed
+//!    ticks, the longest run of them, the robot's communication errors, the round-trip times and the plant
+//!    thread's wake-up jitter.
 //!
 //! CPU pinning is the caller's (e.g. `taskset -c 0 tspvc-bridge bench`; children inherit the affinity).
 
@@ -34,9 +36,12 @@ pub struct BenchArgs {
     /// Simulated seconds of the in-process and lockstep runs.
     #[arg(long, default_value_t = 10.0)]
     pub lockstep_seconds: f64,
-    /// Wall-clock seconds of the realtime run.
+    /// Wall-clock seconds of each realtime run (idle, then loaded).
     #[arg(long, default_value_t = 10.0)]
     pub realtime_seconds: f64,
+    /// Skip the realtime run with a busy-loop process on every CPU.
+    #[arg(long)]
+    pub no_load: bool,
     /// Print the figures as JSON.
     #[arg(long)]
     pub json: bool,
@@ -58,15 +63,31 @@ pub struct BenchReport {
     pub lockstep_rtt: LatencyStats,
     pub lockstep_ticks: u64,
     pub realtime_seconds: f64,
-    pub realtime_ticks: u64,
-    pub realtime_commands: u64,
-    pub realtime_missed: u64,
-    pub realtime_late: u64,
-    pub realtime_overruns: u64,
-    pub realtime_safe_events: u64,
-    pub realtime_rtt: LatencyStats,
+    /// The realtime run on an idle machine.
+    pub realtime_idle: RealtimeFigures,
+    /// The realtime run with a busy-loop process on every CPU (absent with --no-load).
+    pub realtime_loaded: Option<RealtimeFigures>,
     /// The CPU affinity the benchmark ran with (from /proc/self/status, Linux).
     pub cpus_allowed: String,
+}
+
+/// The figures of one realtime run (the plant's summary).
+#[derive(Clone, Debug, Default, Serialize, serde::Deserialize)]
+pub struct RealtimeFigures {
+    pub ticks: u64,
+    pub commands: u64,
+    pub missed: u64,
+    pub missed_percent: f64,
+    pub longest_miss_run: u32,
+    pub communication_errors: u64,
+    pub late: u64,
+    pub overruns: u64,
+    pub safe_events: u64,
+    pub rtt: LatencyStats,
+    pub tick_jitter: LatencyStats,
+    /// The scheduling each node's 1 kHz thread obtained.
+    pub plant_scheduling: String,
+    pub controller_scheduling: String,
 }
 
 /// A child process that is interrupted (SIGINT), then killed, when dropped.
@@ -133,14 +154,20 @@ fn plant_status(out: &str) -> Result<PlantStatusJson, NodeError> {
         .rev()
         .find(|l| l.starts_with('{'))
         .ok_or_else(|| NodeError::Bench("the plant printed no summary".into()))?;
-    let v: Value = serde_json::from_str(line).map_err(|source| NodeError::Json {
+    let json = |source| NodeError::Json {
         what: "the plant's summary".into(),
         source,
-    })?;
+    };
+    let v: Value = serde_json::from_str(line).map_err(json)?;
     let c = &v["counters"];
     let n = |k: &str| c[k].as_u64().unwrap_or(0);
-    let r = &v["rtt"];
-    let f = |k: &str| r[k].as_f64().unwrap_or(0.0);
+    let stats = |k: &str| -> Result<LatencyStats, NodeError> {
+        Ok(match v.get(k) {
+            Some(x) => serde_json::from_value(x.clone()).map_err(json)?,
+            None => LatencyStats::default(),
+        })
+    };
+    let rt = &v["realtime"];
     Ok(PlantStatusJson {
         steps: n("steps"),
         commands: n("commands"),
@@ -148,13 +175,13 @@ fn plant_status(out: &str) -> Result<PlantStatusJson, NodeError> {
         late: n("late"),
         overruns: n("overruns"),
         safe_events: n("safe_events"),
-        rtt: LatencyStats {
-            n: r["n"].as_u64().unwrap_or(0) as usize,
-            median_us: f("median_us"),
-            p99_us: f("p99_us"),
-            max_us: f("max_us"),
-            mean_us: f("mean_us"),
-        },
+        longest_miss_run: rt["longest_miss_run"].as_u64().unwrap_or(0) as u32,
+        communication_errors: rt["communication_errors"].as_u64().unwrap_or(0),
+        rtt: stats("rtt")?,
+        tick_jitter: stats("tick_jitter")?,
+        scheduling: v["scheduling"]["fifo_priority"]
+            .as_i64()
+            .map_or("normal scheduling".into(), |p| format!("SCHED_FIFO {p}")),
     })
 }
 
@@ -165,7 +192,61 @@ struct PlantStatusJson {
     late: u64,
     overruns: u64,
     safe_events: u64,
+    longest_miss_run: u32,
+    communication_errors: u64,
     rtt: LatencyStats,
+    tick_jitter: LatencyStats,
+    scheduling: String,
+}
+
+/// Busy-loop processes, one per CPU, stopped when dropped.
+fn load_processes() -> Result<Vec<ChildGuard>, NodeError> {
+    let n = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (0..n)
+        .map(|_| {
+            Command::new("sh")
+                .args(["-c", "while :; do :; done"])
+                .stdout(Stdio::null())
+                .spawn()
+                .map(|c| ChildGuard(Some(c)))
+                .map_err(NodeError::io("starting a load process (sh)"))
+        })
+        .collect()
+}
+
+/// One realtime run: a plant child and the controller node here, both --realtime.
+fn realtime_run(a: &BenchArgs, port: u16, stop: &AtomicBool) -> Result<RealtimeFigures, NodeError> {
+    let mut plant_rt = spawn_plant(&["--realtime"], port)?;
+    let ca = controller_args(
+        port,
+        &[
+            "--realtime".into(),
+            "--duration".into(),
+            format!("{}", a.realtime_seconds),
+        ],
+    )?;
+    let rep = controller::run(&ca, stop)?;
+    if let Some(why) = &rep.aborted {
+        eprintln!("bench: realtime run stopped: {why}");
+    }
+    let rs = plant_status(&plant_rt.interrupt_and_collect(Duration::from_secs(5))?)?;
+    Ok(RealtimeFigures {
+        ticks: rs.steps,
+        commands: rs.commands,
+        missed: rs.missed,
+        missed_percent: 100.0 * rs.missed as f64 / rs.steps.max(1) as f64,
+        longest_miss_run: rs.longest_miss_run,
+        communication_errors: rs.communication_errors,
+        late: rs.late,
+        overruns: rs.overruns,
+        safe_events: rs.safe_events,
+        rtt: rs.rtt,
+        tick_jitter: rs.tick_jitter,
+        plant_scheduling: rs.scheduling,
+        controller_scheduling: rep
+            .scheduling
+            .map_or("normal scheduling".into(), |r| r.line()),
+    })
 }
 
 fn controller_args(port: u16, extra: &[String]) -> Result<ControllerArgs, NodeError> {
@@ -222,21 +303,21 @@ pub fn run(a: &BenchArgs, stop: &AtomicBool) -> Result<BenchReport, NodeError> {
         rep.counters.commands, rep.path_steps_per_second, ps.rtt.median_us
     );
 
-    // 3. Realtime, 1 kHz.
-    let mut plant_rt = spawn_plant(&["--realtime"], a.port + 1)?;
-    let ca = controller_args(
-        a.port + 1,
-        &[
-            "--realtime".into(),
-            "--duration".into(),
-            format!("{}", a.realtime_seconds),
-        ],
-    )?;
-    let rep_rt = controller::run(&ca, stop)?;
-    if let Some(why) = &rep_rt.aborted {
-        eprintln!("bench: realtime run stopped: {why}");
-    }
-    let rs = plant_status(&plant_rt.interrupt_and_collect(Duration::from_secs(5))?)?;
+    // 3. Realtime, 1 kHz: idle, then with a busy loop on every CPU.
+    eprintln!("bench: realtime, idle machine, {} s", a.realtime_seconds);
+    let idle = realtime_run(a, a.port + 1, stop)?;
+    let loaded = if a.no_load {
+        None
+    } else {
+        eprintln!(
+            "bench: realtime, a busy-loop process on every CPU, {} s",
+            a.realtime_seconds
+        );
+        let load = load_processes()?;
+        let r = realtime_run(a, a.port + 1, stop);
+        drop(load);
+        Some(r?)
+    };
     let cpus = std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {
@@ -253,13 +334,8 @@ pub fn run(a: &BenchArgs, stop: &AtomicBool) -> Result<BenchReport, NodeError> {
         lockstep_rtt: ps.rtt,
         lockstep_ticks: ps.commands,
         realtime_seconds: a.realtime_seconds,
-        realtime_ticks: rs.steps,
-        realtime_commands: rs.commands,
-        realtime_missed: rs.missed,
-        realtime_late: rs.late,
-        realtime_overruns: rs.overruns,
-        realtime_safe_events: rs.safe_events,
-        realtime_rtt: rs.rtt,
+        realtime_idle: idle,
+        realtime_loaded: loaded,
         cpus_allowed: cpus,
     })
 }
@@ -285,15 +361,30 @@ pub fn print(r: &BenchReport) {
         l(&r.lockstep_controller_step_time)
     );
     println!("  RTT state -> command: {}", l(&r.lockstep_rtt));
-    println!(
-        "realtime 1 kHz, {:.0} s: {} plant ticks, {} commands, {} missed, {} late, {} overruns, {} safe events",
-        r.realtime_seconds,
-        r.realtime_ticks,
-        r.realtime_commands,
-        r.realtime_missed,
-        r.realtime_late,
-        r.realtime_overruns,
-        r.realtime_safe_events
-    );
-    println!("  RTT state -> command: {}", l(&r.realtime_rtt));
+    let rt = |name: &str, f: &RealtimeFigures| {
+        println!(
+            "realtime 1 kHz, {name}, {:.0} s: {} plant ticks, {} missed ({:.3} %), longest run {} (the robot \
+             stops at 20), {} communication errors, {} late, {} overruns",
+            r.realtime_seconds,
+            f.ticks,
+            f.missed,
+            f.missed_percent,
+            f.longest_miss_run,
+            f.communication_errors,
+            f.late,
+            f.overruns
+        );
+        println!(
+            "  RTT state -> command: median {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs (n = {})",
+            f.rtt.median_us, f.rtt.p99_us, f.rtt.p999_us, f.rtt.max_us, f.rtt.n
+        );
+        println!(
+            "  plant tick jitter: p99 {:.1} µs, max {:.1} µs; plant {}, controller {}",
+            f.tick_jitter.p99_us, f.tick_jitter.max_us, f.plant_scheduling, f.controller_scheduling
+        );
+    };
+    rt("idle", &r.realtime_idle);
+    if let Some(f) = &r.realtime_loaded {
+        rt("loaded (a busy loop on every CPU)", f);
+    }
 }

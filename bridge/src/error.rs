@@ -58,6 +58,9 @@ pub enum NodeError {
     /// robot stopped, as the Panda's reflex does; the session ends.
     #[error("safety stop: {0}")]
     SafetyStop(String),
+    /// A thread of the node ended unexpectedly (a defect).
+    #[error("internal error: {0}")]
+    Internal(String),
 }
 
 impl NodeError {

@@ -5,7 +5,8 @@
 //! - [`cdr`], [`msgs`]: the CDR encoding and the ROS 2 messages (plain structs, no zenoh), with
 //!   allocation-free codecs for the nodes' hot path;
 //! - [`protocol`]: the key expressions, encodings and QoS of one robot; [`session`]: opening a session;
-//! - [`nodes`]: the plant, controller and recorder nodes; [`bench`]: the benchmark;
+//! - [`nodes`]: the plant, controller and recorder nodes; [`rt`]: the real-time thread and its lock-free
+//!   hand-offs; [`bench`]: the benchmark;
 //! - [`error`]: why a node could not run, with its exit code.
 
 #![deny(unsafe_op_in_unsafe_fn)]
@@ -17,5 +18,6 @@ pub mod error;
 pub mod msgs;
 pub mod nodes;
 pub mod protocol;
+pub mod rt;
 pub mod session;
 pub mod util;

@@ -23,12 +23,15 @@ pub fn interrupt(child: &std::process::Child) {
     }
 }
 
-/// Median, 99th percentile and maximum of a set of durations (µs).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+/// Median, 99th and 99.9th percentiles and maximum of a set of durations (µs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct LatencyStats {
     pub n: usize,
     pub median_us: f64,
     pub p99_us: f64,
+    /// The 99.9th percentile.
+    pub p999_us: f64,
     pub max_us: f64,
     pub mean_us: f64,
 }
@@ -45,6 +48,7 @@ impl LatencyStats {
             n: v.len(),
             median_us: q(0.5),
             p99_us: q(0.99),
+            p999_us: q(0.999),
             max_us: v[v.len() - 1],
             mean_us: v.iter().sum::<f64>() / v.len() as f64,
         }

@@ -131,3 +131,78 @@ fn the_ticks_of_both_nodes_do_not_allocate() {
         "the plant node's tick allocated over {ticks} ticks"
     );
 }
+
+/// The realtime nodes' 1 kHz threads: the controller reads the state from its lock-free slots, the plant
+/// applies the robot's rules to the newest command in its slot, steps and hands the state to its
+/// publisher thread; none of it allocates. (zenoh's callbacks, which copy into the slots, and the publisher
+/// threads, which call zenoh, are outside.)
+#[test]
+fn the_realtime_threads_of_both_nodes_do_not_allocate() {
+    use std::time::{Duration, Instant};
+    use tspvc_bridge::nodes::controller::inputs::{Kind, SlotReader, Source, StateSlots};
+    use tspvc_bridge::nodes::plant::realtime::{RtPlant, Shared};
+    let nominal = Model::panda();
+    let plan = Arc::new(paper::plan(&nominal, PlanConfig::default()).unwrap());
+    let cfg = paper::controller_config(
+        tspvc_controller::config::Nullspace::JointPath,
+        true,
+        Some(12.0),
+    );
+    let plant = Plant::new(&nominal, PlantConfig::default(), plan.q_start()).unwrap();
+    let mut core = PlantCore::new(plant, nominal.clone(), Mode::Realtime, 5.0);
+    let (mut rp, _events) = RtPlant::new(&mut core, Duration::from_millis(100), false);
+    let shared = Shared::new();
+    let names = nominal.joint_names();
+    let slots = StateSlots::new();
+    let reader = SlotReader::new(&slots);
+    let mut inputs = Inputs::new(names.clone(), true);
+    let law = Box::new(Controller::new(plan.clone(), cfg.clone()).unwrap());
+    let acc = MetricsAccumulator::new(
+        plan.model.limits,
+        RunLimits::default(),
+        plan.t_nom(),
+        cfg.dt,
+        cfg.settle_max_time,
+    );
+    let opts = PathOptions {
+        recorder: None,
+        lines: None,
+        duration: None,
+        dt: cfg.dt,
+    };
+    let mut path = PathTick::new(law, plan.clone(), acc, Encoder::new(names), opts);
+    let (plant_allocs, controller_allocs) = (Cell::new(0), Cell::new(0));
+    let mut data = Data::new();
+    rp.hand_off(&mut core, &shared);
+    let mut ticks = 0;
+    for k in 0..2000 {
+        // zenoh's side: the state into the controller's slots.
+        let s = core.state();
+        slots.put(Kind::Joint, s.joint_states, b"");
+        slots.put(Kind::Pose, s.tcp_pose, s.tcp_pose_attachment);
+        slots.put(Kind::Twist, s.tcp_twist, b"");
+        let c = if k < 2 { &Cell::new(0) } else { &controller_allocs };
+        let sample = counted(c, || {
+            reader.drain(&mut inputs);
+            inputs.complete(&plan.model, &mut data)
+        })
+        .expect("a complete state each tick");
+        inputs.last = Some(sample.stamp);
+        let out = counted(c, || path.tick(&sample)).expect("the tick succeeds");
+        path.between_ticks().expect("no abort");
+        // zenoh's side: the command into the plant's slot.
+        shared.command_arrived(path.enc.encoded().0);
+        // The first command releases the safe command (an event on a channel that allocates once).
+        let p = if k < 2 { &Cell::new(0) } else { &plant_allocs };
+        counted(p, || rp.tick(&mut core, &shared, Instant::now())).unwrap();
+        ticks += 1;
+        if out.finished {
+            break;
+        }
+    }
+    assert!(rp.commanded());
+    assert_eq!(rp.c.missed, 0, "every command answered the current state");
+    assert_eq!(core.c.commands, ticks);
+    assert_eq!(controller_allocs.get(), 0, "the controller's 1 kHz thread allocated");
+    assert_eq!(plant_allocs.get(), 0, "the plant's 1 kHz thread allocated");
+}

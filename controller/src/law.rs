@@ -24,6 +24,11 @@ pub trait ControlLaw {
     fn between_ticks(&mut self) -> Result<Option<String>, LawError> {
         Ok(None)
     }
+    /// Whether [`ControlLaw::between_ticks`] has work to do now (a caller with a deadline hands the
+    /// ticks to someone else meanwhile).
+    fn work_pending(&self) -> bool {
+        false
+    }
 }
 
 impl ControlLaw for Controller {
@@ -38,6 +43,9 @@ impl ControlLaw for Controller {
     }
     fn infeasible_ticks(&self) -> u64 {
         self.state().infeasible_ticks
+    }
+    fn work_pending(&self) -> bool {
+        self.identification_pending()
     }
     fn between_ticks(&mut self) -> Result<Option<String>, LawError> {
         if !self.identification_pending() {

@@ -48,6 +48,8 @@ pub struct PathTick {
     /// Run this long (s of state time) instead of the stop rule.
     duration: Option<f64>,
     dt_ns: i64,
+    /// The torque of the last command sent.
+    pub last_tau: tspvc_controller::model::Vector7,
 }
 
 /// The options of a path run.
@@ -83,7 +85,13 @@ impl PathTick {
             path_start: None,
             duration: opts.duration,
             dt_ns: (opts.dt * 1e9).round() as i64,
+            last_tau: Default::default(),
         }
+    }
+
+    /// Whether the law has work between ticks now.
+    pub fn work_pending(&self) -> bool {
+        self.law.work_pending()
     }
 
     /// The law's work between ticks (the load identification after the settle phase), after the command
@@ -112,6 +120,7 @@ impl PathTick {
         let r_d = self.plan.path.eval(cmd.diag.s).r;
         let mut tau = cmd.tau;
         let clamped = self.limits.clamp_torque(&mut tau);
+        self.last_tau = tau;
         self.enc.command(s.stamp, &tau);
         self.enc
             .diagnostics(&DiagnosticsMsg::new(s.stamp, Stage::Path, &cmd, &r_d));

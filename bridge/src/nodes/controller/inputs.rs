@@ -5,8 +5,10 @@
 
 use super::report::ControllerCounters;
 use crate::msgs::{decode_pose, decode_twist, parse_rotation_attachment, Joints7};
+use crate::rt::{Doorbell, Record, Slot};
 use crate::util::RateLog;
 use nalgebra::{Matrix3, Vector3};
+use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, RecvTimeoutError};
 use std::time::{Duration, Instant};
@@ -22,6 +24,127 @@ pub enum Inbox {
     /// The pose and its optional attachment (R_e bit for bit).
     Pose(Vec<u8>, Option<Vec<u8>>),
     Twist(Vec<u8>),
+}
+
+/// The kind of a state message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Joint,
+    Pose,
+    Twist,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 3] = [Kind::Joint, Kind::Pose, Kind::Twist];
+}
+
+/// Where the state messages come from: the lockstep node's channel (every message, in order), or the
+/// realtime node's lock-free slots (the newest message of each kind).
+pub trait Source {
+    /// Hands everything waiting to `inp`; false when the source is closed.
+    fn drain(&self, inp: &mut Inputs) -> bool;
+    /// Waits up to `d` for a message and hands it (and anything else waiting) to `inp`; false when closed.
+    fn wait(&self, inp: &mut Inputs, d: Duration) -> bool;
+}
+
+impl Source for mpsc::Receiver<Inbox> {
+    fn drain(&self, inp: &mut Inputs) -> bool {
+        loop {
+            match self.try_recv() {
+                Ok(m) => inp.take(&m),
+                Err(mpsc::TryRecvError::Empty) => return true,
+                Err(mpsc::TryRecvError::Disconnected) => return false,
+            }
+        }
+    }
+
+    fn wait(&self, inp: &mut Inputs, d: Duration) -> bool {
+        match self.recv_timeout(d) {
+            Ok(m) => {
+                inp.take(&m);
+                true
+            }
+            Err(RecvTimeoutError::Timeout) => true,
+            Err(RecvTimeoutError::Disconnected) => false,
+        }
+    }
+}
+
+/// The realtime node's hand-off: zenoh's callbacks write the newest message of each kind into a slot and
+/// ring the control thread.
+pub struct StateSlots {
+    slots: [Slot; 3],
+    bell: Doorbell,
+}
+
+/// Room for one state message (with its attachment).
+pub const STATE_SLOT_BYTES: usize = 4096;
+
+impl StateSlots {
+    pub fn new() -> StateSlots {
+        StateSlots {
+            slots: std::array::from_fn(|_| Slot::new(STATE_SLOT_BYTES)),
+            bell: Doorbell::default(),
+        }
+    }
+
+    /// The callbacks' side.
+    pub fn put(&self, kind: Kind, payload: &[u8], attachment: &[u8]) {
+        self.slots[kind as usize].write(payload, attachment);
+        self.bell.ring();
+    }
+
+    /// A second reader's look at the newest message of `kind` (a seqlock has any number of readers).
+    pub fn read_newer(&self, kind: Kind, r: &mut Record) -> bool {
+        self.slots[kind as usize].read_newer(r)
+    }
+
+    /// Messages refused for their size (counted as malformed by the reader).
+    pub fn refused(&self) -> u64 {
+        self.slots.iter().map(Slot::refused).sum()
+    }
+}
+
+impl Default for StateSlots {
+    fn default() -> Self {
+        StateSlots::new()
+    }
+}
+
+/// The control thread's side of [`StateSlots`] (create it on that thread: it registers it for the bell).
+pub struct SlotReader<'a> {
+    slots: &'a StateSlots,
+    recs: RefCell<[Record; 3]>,
+}
+
+impl<'a> SlotReader<'a> {
+    pub fn new(slots: &'a StateSlots) -> SlotReader<'a> {
+        slots.bell.register();
+        SlotReader {
+            slots,
+            recs: RefCell::new(std::array::from_fn(|_| {
+                Record::with_capacity(STATE_SLOT_BYTES)
+            })),
+        }
+    }
+}
+
+impl Source for SlotReader<'_> {
+    fn drain(&self, inp: &mut Inputs) -> bool {
+        let mut recs = self.recs.borrow_mut();
+        for k in Kind::ALL {
+            let r = &mut recs[k as usize];
+            if self.slots.slots[k as usize].read_newer(r) {
+                inp.take_parts(k, r.payload(), r.attachment());
+            }
+        }
+        true
+    }
+
+    fn wait(&self, inp: &mut Inputs, d: Duration) -> bool {
+        self.slots.bell.wait(d);
+        self.drain(inp)
+    }
 }
 
 /// One complete state.
@@ -153,10 +276,19 @@ impl Inputs {
 
     /// Takes one message (no allocation unless it is malformed and logged).
     pub fn take(&mut self, msg: &Inbox) {
-        let r = match msg {
-            Inbox::Joint(b) => self.joint(b),
-            Inbox::Pose(b, att) => self.pose(b, att.as_deref()),
-            Inbox::Twist(b) => self.twist(b),
+        match msg {
+            Inbox::Joint(b) => self.take_parts(Kind::Joint, b, None),
+            Inbox::Pose(b, att) => self.take_parts(Kind::Pose, b, att.as_deref()),
+            Inbox::Twist(b) => self.take_parts(Kind::Twist, b, None),
+        }
+    }
+
+    /// Takes one message of `kind`: its payload and attachment.
+    pub fn take_parts(&mut self, kind: Kind, b: &[u8], att: Option<&[u8]>) {
+        let r = match kind {
+            Kind::Joint => self.joint(b),
+            Kind::Pose => self.pose(b, att),
+            Kind::Twist => self.twist(b),
         };
         if let Err(e) = r {
             self.c.malformed += 1;
@@ -209,7 +341,7 @@ impl Inputs {
     /// The next complete state newer than the last one stepped on, waiting on `rx` until `deadline`.
     pub fn next(
         &mut self,
-        rx: &mpsc::Receiver<Inbox>,
+        rx: &dyn Source,
         deadline: Instant,
         stop: &AtomicBool,
         model: &Model,
@@ -217,8 +349,8 @@ impl Inputs {
     ) -> Next {
         loop {
             // Take everything that is there, so that the newest state is used.
-            while let Ok(msg) = rx.try_recv() {
-                self.take(&msg);
+            if !rx.drain(self) {
+                return Next::Stopped;
             }
             if let Some(s) = self.complete(model, data) {
                 return Next::Got(s);
@@ -230,17 +362,15 @@ impl Inputs {
             if now >= deadline {
                 return Next::Timeout;
             }
-            match rx.recv_timeout((deadline - now).min(Duration::from_millis(20))) {
-                Ok(msg) => self.take(&msg),
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return Next::Stopped,
+            if !rx.wait(self, (deadline - now).min(Duration::from_millis(20))) {
+                return Next::Stopped;
             }
         }
     }
 
     /// Forgets everything received (after a reset), emptying `rx`.
-    pub fn clear(&mut self, rx: &mpsc::Receiver<Inbox>) {
-        while rx.try_recv().is_ok() {}
+    pub fn clear(&mut self, rx: &dyn Source) {
+        rx.drain(self);
         self.latest = Latest::default();
         self.last = None;
     }

@@ -21,6 +21,7 @@
 
 pub mod args;
 pub mod control;
+pub mod hold;
 pub mod inputs;
 pub mod outputs;
 pub mod report;
@@ -31,17 +32,18 @@ pub use report::{Abort, ControllerReport};
 
 use self::args::{load_fmu, Settings};
 use self::control::{approach_diagnostics, PathOptions, PathTick};
-use self::inputs::{Inbox, Inputs, Next};
-use self::outputs::{write_ticks, Encoder, Publishers, TickLine};
+use self::inputs::{Inbox, Inputs, Kind, Next, SlotReader, Source, StateSlots};
+use self::outputs::{write_ticks, Encoder, Handoff, Publishers, TickLine};
 use self::report::{ApproachReport, ControllerCounters};
 use self::startup::{start, Start, StartupCtx};
 use crate::error::NodeError;
 use crate::msgs::TYPE_JOINT_STATE;
 use crate::protocol::{cdr_encoding, json_encoding, Keys};
+use crate::rt;
 use crate::session::{self, Role};
 use crate::util::LatencyStats;
 use std::sync::atomic::AtomicBool;
-use std::sync::mpsc;
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 use tspvc_controller::approach::{Approach, ApproachConfig};
 use tspvc_controller::controller::{Controller, Phase};
@@ -58,6 +60,7 @@ const NODE: &str = "tspvc-bridge controller";
 
 /// Runs the controller node; the report says how it went (`aborted` is set on a fault or SIGINT).
 pub fn run(a: &ControllerArgs, stop: &AtomicBool) -> Result<ControllerReport, NodeError> {
+    crate::rt::check(&a.rt).map_err(NodeError::argument)?;
     let s = a.settings()?;
     let fmu = load_fmu(a, &s)?;
     if let Some(f) = &fmu {
@@ -82,28 +85,51 @@ struct Subscriptions {
     subs: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
+/// Where the subscriptions put the state messages.
+enum Sink {
+    /// Lockstep: every message into the channel.
+    Channel(mpsc::Sender<Inbox>),
+    /// Realtime: the newest of each kind into the lock-free slots.
+    Slots(Arc<StateSlots>),
+}
+
 impl Subscriptions {
     fn declare(
         session: &zenoh::Session,
         keys: &Keys,
-        tx: mpsc::Sender<Inbox>,
+        sink: Sink,
     ) -> Result<Subscriptions, NodeError> {
         let mut subs = Vec::new();
         for (key, kind) in [
-            (&keys.joint_states, 0),
-            (&keys.tcp_pose, 1),
-            (&keys.tcp_twist, 2),
+            (&keys.joint_states, Kind::Joint),
+            (&keys.tcp_pose, Kind::Pose),
+            (&keys.tcp_twist, Kind::Twist),
         ] {
-            let t = tx.clone();
+            let sink = match &sink {
+                Sink::Channel(t) => Sink::Channel(t.clone()),
+                Sink::Slots(s) => Sink::Slots(s.clone()),
+            };
             let s = session
                 .declare_subscriber(key.clone())
-                .callback(move |s| {
-                    let b = s.payload().to_bytes().into_owned();
-                    let _ = t.send(match kind {
-                        0 => Inbox::Joint(b),
-                        1 => Inbox::Pose(b, s.attachment().map(|a| a.to_bytes().into_owned())),
-                        _ => Inbox::Twist(b),
-                    });
+                .callback(move |s| match &sink {
+                    Sink::Channel(t) => {
+                        let b = s.payload().to_bytes().into_owned();
+                        let _ = t.send(match kind {
+                            Kind::Joint => Inbox::Joint(b),
+                            Kind::Pose => {
+                                Inbox::Pose(b, s.attachment().map(|a| a.to_bytes().into_owned()))
+                            }
+                            Kind::Twist => Inbox::Twist(b),
+                        });
+                    }
+                    Sink::Slots(slots) => {
+                        let att = s.attachment().map(|a| a.to_bytes());
+                        slots.put(
+                            kind,
+                            &s.payload().to_bytes(),
+                            att.as_deref().unwrap_or_default(),
+                        );
+                    }
                 })
                 .wait()
                 .map_err(NodeError::zenoh(format!("subscribing to {key}")))?;
@@ -151,6 +177,7 @@ fn publishers(
             )))?,
         diagnostics: json(&keys.diagnostics)?,
         status: json(&keys.status_controller)?,
+        handoff: None,
     })
 }
 
@@ -164,8 +191,17 @@ fn drive(
     let keys = Keys::new(&a.common.robot);
     let cfg = s.cfg();
     let (tx, rx) = mpsc::channel::<Inbox>();
-    let subs = Subscriptions::declare(session, &keys, tx)?;
-    let out = publishers(session, &keys, !a.realtime)?;
+    let slots = Arc::new(StateSlots::new());
+    let sink = if a.realtime {
+        Sink::Slots(slots.clone())
+    } else {
+        Sink::Channel(tx)
+    };
+    let subs = Subscriptions::declare(session, &keys, sink)?;
+    let mut out = publishers(session, &keys, !a.realtime)?;
+    if a.realtime {
+        out.handoff = Some(Handoff::default());
+    }
     let names = s.plan.model.joint_names();
     let mut inp = Inputs::new(names.clone(), s.tcp() == TcpSource::Measured);
     let mut report = ControllerReport {
@@ -184,17 +220,51 @@ fn drive(
         step_time: LatencyStats::default(),
         path_steps_per_second: 0.0,
         aborted: None,
+        scheduling: None,
+    };
+    let reader;
+    let rx: &dyn Source = if a.realtime {
+        reader = SlotReader::new(&slots);
+        &reader
+    } else {
+        &rx
     };
     let cx = StartupCtx {
         session,
         keys: &keys,
-        rx: &rx,
+        rx,
+        slots: a.realtime.then_some(&*slots),
         stop,
         model: &s.plan.model,
         names: &names,
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
     };
-    let r = control(a, s, &cx, &mut inp, &out, &mut report, fmu);
+    let r = if a.realtime {
+        // The 1 kHz work on this thread, switched to real time; the publisher on a thread of its own.
+        let sched = rt::enter(&a.rt, NODE);
+        eprintln!("{NODE}: 1 kHz thread: {}", sched.line());
+        let r = std::thread::scope(|sc| {
+            let publisher = std::thread::Builder::new()
+                .name("controller-publisher".into())
+                .spawn_scoped(sc, || {
+                    rt::enter_helper(&a.rt);
+                    out.publish_loop(&a.rt)
+                })
+                .map_err(NodeError::io("starting the publisher thread"))?;
+            let r = control(a, s, &cx, &mut inp, &out, &mut report, fmu);
+            if let Some(h) = &out.handoff {
+                h.finish();
+            }
+            let _ = publisher.join();
+            r
+        });
+        report.scheduling = Some(sched.clone());
+        rt::leave(sched);
+        inp.c.malformed += slots.refused();
+        r
+    } else {
+        control(a, s, &cx, &mut inp, &out, &mut report, fmu)
+    };
     subs.undeclare();
     report.counters = inp.c.clone();
     if let Err(e) = r {
@@ -438,7 +508,25 @@ fn control(
                 if o.finished {
                     break;
                 }
-                match p.between_ticks() {
+                let work = match cx.slots {
+                    // Realtime: the states of those milliseconds answered by a helper.
+                    Some(slots) if p.work_pending() => {
+                        let (tau, last) = (p.last_tau, Some(smp.stamp));
+                        let (r, held) = hold::hold_while(
+                            slots,
+                            out,
+                            &names_of(model),
+                            tau,
+                            last,
+                            &a.rt,
+                            || p.between_ticks(),
+                        );
+                        inp.c.held_during_work += held;
+                        r
+                    }
+                    _ => p.between_ticks(),
+                };
+                match work {
                     Ok(Some(line)) => {
                         eprintln!("{NODE}: {line}");
                         out.status("path", &line);
@@ -491,6 +579,10 @@ fn control(
         write_ticks(p, &approach_lines)?;
     }
     Ok(())
+}
+
+fn names_of(model: &tspvc_controller::model::Model) -> Vec<String> {
+    model.joint_names()
 }
 
 fn inp_names(model: &tspvc_controller::model::Model) -> Vec<String> {

@@ -4,8 +4,11 @@
 use crate::cdr::CdrWriter;
 use crate::error::NodeError;
 use crate::msgs::{Joints7, Time};
+use crate::rt::{Doorbell, Record, Slot};
 use std::io::Write;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
 use tspvc_controller::controller::Phase;
 use tspvc_controller::model::{Vector7, NJ};
 use tspvc_record::{DiagnosticsMsg, Stage};
@@ -59,18 +62,62 @@ impl Encoder {
     }
 }
 
+/// Room for one output message in the realtime hand-off.
+pub const OUT_SLOT_BYTES: usize = 8192;
+
+/// Realtime: the outputs of a tick handed from the control thread to the publisher thread (lock-free).
+pub struct Handoff {
+    command: Slot,
+    diagnostics: Slot,
+    bell: Doorbell,
+    done: AtomicBool,
+    /// Commands the publisher thread put.
+    pub commands_published: AtomicU64,
+}
+
+impl Default for Handoff {
+    fn default() -> Self {
+        Handoff {
+            command: Slot::new(OUT_SLOT_BYTES),
+            diagnostics: Slot::new(OUT_SLOT_BYTES),
+            bell: Doorbell::default(),
+            done: AtomicBool::new(false),
+            commands_published: AtomicU64::new(0),
+        }
+    }
+}
+
+impl Handoff {
+    /// Ends the publisher thread (after it put what is waiting).
+    pub fn finish(&self) {
+        self.done.store(true, Ordering::Release);
+        self.bell.ring();
+    }
+}
+
 /// The node's publishers.
 pub struct Publishers {
     pub command: Publisher<'static>,
     pub diagnostics: Publisher<'static>,
     pub status: Publisher<'static>,
+    /// Realtime: [`Publishers::send`] hands the outputs to the publisher thread ([`Publishers::publish_loop`]).
+    pub handoff: Option<Handoff>,
 }
 
 impl Publishers {
     /// Publishes the last encoded command and diagnostics. zenoh takes owned payloads: one copy per message,
-    /// made here, outside the tick's computation.
+    /// made here, outside the tick's computation. Realtime: written into the hand-off slots instead (no
+    /// allocation, no lock), and the publisher thread rung.
     pub fn send(&self, enc: &Encoder) -> Result<(), NodeError> {
         let (command, diagnostics) = enc.encoded();
+        if let Some(h) = &self.handoff {
+            if !diagnostics.is_empty() {
+                h.diagnostics.write(diagnostics, b"");
+            }
+            h.command.write(command, b"");
+            h.bell.ring();
+            return Ok(());
+        }
         self.command
             .put(command.to_vec())
             .wait()
@@ -79,6 +126,40 @@ impl Publishers {
             let _ = self.diagnostics.put(diagnostics.to_vec()).wait();
         }
         Ok(())
+    }
+
+    /// The realtime publisher thread: puts the newest command (and diagnostics) whenever rung, until
+    /// [`Handoff::finish`].
+    pub fn publish_loop(&self, rt_args: &crate::rt::RtArgs) {
+        let Some(h) = &self.handoff else {
+            return;
+        };
+        h.bell.register();
+        let mut last_raise = std::time::Instant::now() - Duration::from_secs(1);
+        let mut cmd = Record::with_capacity(OUT_SLOT_BYTES);
+        let mut diag = Record::with_capacity(OUT_SLOT_BYTES);
+        loop {
+            let done = h.done.load(Ordering::Acquire);
+            if h.command.read_newer(&mut cmd) {
+                if let Err(e) = self.command.put(cmd.payload().to_vec()).wait() {
+                    eprintln!("tspvc-bridge controller: publishing the command: {e}");
+                } else {
+                    h.commands_published.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            if h.diagnostics.read_newer(&mut diag) {
+                let _ = self.diagnostics.put(diag.payload().to_vec()).wait();
+            }
+            if done {
+                return;
+            }
+            if last_raise.elapsed() >= Duration::from_millis(500) {
+                // zenoh starts its link threads as peers connect.
+                crate::rt::raise_zenoh_threads(rt_args);
+                last_raise = std::time::Instant::now();
+            }
+            h.bell.wait(Duration::from_millis(10));
+        }
     }
 
     pub fn status(&self, state: &str, message: &str) {

@@ -22,6 +22,9 @@ pub struct ControllerCounters {
     pub commands: u64,
     /// Commands clamped to the torque limits before sending.
     pub clamped: u64,
+    /// Realtime: states answered with the held torque while the law worked between ticks (the replanning
+    /// after the load identification).
+    pub held_during_work: u64,
 }
 
 /// The approach move, when there was one.
@@ -123,6 +126,9 @@ pub struct ControllerReport {
     /// Why the run stopped early (stale state, out of sequence, interrupted, controller status), or null.
     #[serde(serialize_with = "as_text")]
     pub aborted: Option<Abort>,
+    /// Realtime: the scheduling the 1 kHz thread obtained.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scheduling: Option<crate::rt::RtReport>,
 }
 
 impl ControllerReport {

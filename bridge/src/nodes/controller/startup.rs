@@ -2,13 +2,12 @@
 //! that accepts is reset and its reset state is the first sample; one that refuses, or serves no reset at
 //! all (a real robot's gateway), gets the approach move from wherever the arm is.
 
-use super::inputs::{Inbox, Inputs, Next, Sample};
+use super::inputs::{Inputs, Next, Sample, Source};
 use super::report::Abort;
 use crate::error::NodeError;
 use crate::msgs::{Header, JointState, TYPE_JOINT_STATE};
 use crate::protocol::{cdr_encoding, Keys};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use tspvc_controller::model::{Data, Model, Vector7, NJ};
 use zenoh::Wait;
@@ -84,7 +83,9 @@ fn ask_reset(
 pub struct StartupCtx<'a> {
     pub session: &'a zenoh::Session,
     pub keys: &'a Keys,
-    pub rx: &'a mpsc::Receiver<Inbox>,
+    pub rx: &'a dyn Source,
+    /// Realtime: the state slots (for a helper that holds the command while the law works between ticks).
+    pub slots: Option<&'a super::inputs::StateSlots>,
     pub stop: &'a AtomicBool,
     pub model: &'a Model,
     pub names: &'a [String],
@@ -132,9 +133,7 @@ pub fn start(
             None => {}
         }
         // No queryable answered: a gateway without reset, or no plant yet.
-        while let Ok(m) = cx.rx.try_recv() {
-            inp.take(&m);
-        }
+        cx.rx.drain(inp);
         if inp.any_state() {
             let since = *states_seen_at.get_or_insert_with(Instant::now);
             if since.elapsed() > Duration::from_secs(1) {

@@ -183,6 +183,15 @@ impl PlantCore {
     /// plant's joint order and the age of that state in published states (0: the latest). Malformed and
     /// unmatched commands are counted (and the first 20 of each kind logged) and give None.
     pub fn accept_command(&mut self, bytes: &[u8]) -> Option<(i64, Vector7, usize)> {
+        self.accept_command_at(bytes, Instant::now())
+    }
+
+    /// [`PlantCore::accept_command`] of a command that arrived at `arrived` (the round-trip time ends there).
+    pub fn accept_command_at(
+        &mut self,
+        bytes: &[u8],
+        arrived: Instant,
+    ) -> Option<(i64, Vector7, usize)> {
         let (stamp, mut tau) = match parse_command(bytes, &self.names) {
             Ok(v) => v,
             Err(e) => {
@@ -210,8 +219,9 @@ impl PlantCore {
             });
             return None;
         }
+        let published = self.history[pos].1;
         self.rtt
-            .push(self.history[pos].1.elapsed().as_secs_f64() * 1e6);
+            .push(arrived.saturating_duration_since(published).as_secs_f64() * 1e6);
         if self.plant.model.limits.clamp_torque(&mut tau) {
             self.c.clamped += 1;
         }

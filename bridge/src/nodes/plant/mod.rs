@@ -19,12 +19,14 @@
 
 pub mod clock;
 pub mod core;
+pub mod realtime;
 
 use self::core::{parse_reset, Mode, PlantCore};
 use super::load::LoadArgs;
 use crate::error::NodeError;
 use crate::msgs::{TYPE_JOINT_STATE, TYPE_POSE_STAMPED, TYPE_TWIST_STAMPED};
 use crate::protocol::{cdr_encoding, json_encoding, Keys};
+use crate::rt::{RtArgs, RtReport};
 use crate::session::{self, CommonArgs, Role};
 use crate::util::LatencyStats;
 use serde::Serialize;
@@ -89,6 +91,8 @@ pub struct PlantArgs {
     pub tcp_offset: Option<f64>,
     #[command(flatten)]
     pub load: LoadArgs,
+    #[command(flatten)]
+    pub rt: RtArgs,
     /// Start configuration, seven comma-separated angles (rad); the model's ready pose when absent.
     #[arg(long, value_name = "Q1,..,Q7", allow_hyphen_values = true)]
     pub q0: Option<String>,
@@ -155,6 +159,15 @@ pub struct PlantStatus {
     pub counters: PlantCountersJson,
     /// State published → command answering it received (wall clock).
     pub rtt: LatencyStats,
+    /// Realtime: the rules of the robot's control interface (missed ticks, success rate).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<realtime::RtCounters>,
+    /// Realtime: how late the 1 kHz thread woke for its ticks (µs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tick_jitter: Option<LatencyStats>,
+    /// Realtime: the scheduling the 1 kHz thread obtained.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scheduling: Option<RtReport>,
     /// Set when the node stopped on an error.
     pub error: Option<String>,
     /// The safety stop, when the robot stopped (`--safety-stop`): "joint 4 velocity 2.310 > 2.175 rad/s at
@@ -168,7 +181,7 @@ pub enum Inbox {
     Reset(Query),
 }
 
-struct Pubs {
+pub(crate) struct Pubs {
     joint_states: Publisher<'static>,
     tcp_pose: Publisher<'static>,
     tcp_twist: Publisher<'static>,
@@ -243,6 +256,9 @@ impl Node {
             stamp_ns: self.core.stamp_ns,
             counters: self.core.c.clone(),
             rtt: self.core.rtt.stats(),
+            realtime: None,
+            tick_jitter: None,
+            scheduling: None,
             error,
             stopped: self.core.plant.stopped.map(|st| st.describe()),
         }
@@ -390,6 +406,7 @@ pub fn run(a: &PlantArgs, stop: &AtomicBool) -> Result<PlantStatus, NodeError> {
         Mode::Lockstep
     };
     let cfg = plant_config(a)?;
+    crate::rt::check(&a.rt).map_err(NodeError::argument)?;
     positive("--command-timeout-ms", a.command_timeout_ms)?;
     positive("--republish-ms", a.republish_ms)?;
     if !(a.safe_damping.is_finite() && a.safe_damping >= 0.0) {
@@ -473,16 +490,38 @@ fn serve(
     };
     let (tx, rx) = mpsc::channel::<Inbox>();
     let txc = tx.clone();
+    let shared = std::sync::Arc::new(realtime::Shared::new());
+    let sh = shared.clone();
     let sub = session
         .declare_subscriber(keys.effort_command.clone())
-        .callback(move |s| {
-            let _ = txc.send(Inbox::Command(s.payload().to_bytes().into_owned()));
+        .callback(move |s| match mode {
+            // Lockstep: every command, in order, into the loop's inbox.
+            Mode::Lockstep => {
+                let _ = txc.send(Inbox::Command(s.payload().to_bytes().into_owned()));
+            }
+            // Realtime: the newest command into the lock-free slot the 1 kHz thread reads.
+            Mode::Realtime => sh.command_arrived(&s.payload().to_bytes()),
         })
         .wait()
         .map_err(NodeError::zenoh(format!(
             "declaring the subscriber {}",
             keys.effort_command
         )))?;
+    // Realtime: the controller's end of session (status/controller) ends the command stream cleanly.
+    let sh = shared.clone();
+    let session_end = match mode {
+        Mode::Realtime => Some(
+            session
+                .declare_subscriber(keys.status_controller.clone())
+                .callback(move |s| sh.controller_status(&s.payload().to_bytes()))
+                .wait()
+                .map_err(NodeError::zenoh(format!(
+                    "declaring the subscriber {}",
+                    keys.status_controller
+                )))?,
+        ),
+        Mode::Lockstep => None,
+    };
     let queryable = if a.no_reset_service {
         None
     } else {
@@ -540,14 +579,30 @@ fn serve(
             ""
         }
     );
-    let clock = match mode {
-        Mode::Lockstep => clock::Clock::Lockstep {
-            republish: Duration::from_secs_f64(a.republish_ms * 1e-3),
-        },
-        Mode::Realtime => clock::Clock::Realtime,
+    let mut rt_figures = None;
+    let res = match mode {
+        Mode::Lockstep => {
+            let republish = Duration::from_secs_f64(a.republish_ms * 1e-3);
+            clock::serve_loop(&mut n, &rx, republish, a.duration, stop)
+        }
+        Mode::Realtime => realtime::serve(
+            &mut n.core,
+            &n.pubs,
+            &shared,
+            rx,
+            n.timeout,
+            a.refuse_reset,
+            &a.rt,
+            a.duration,
+            stop,
+            &n.keys.robot,
+        )
+        .map(|f| rt_figures = Some(f)),
     };
-    let res = clock::serve_loop(&mut n, &rx, clock, a.duration, stop);
     let _ = sub.undeclare().wait();
+    if let Some(s) = session_end {
+        let _ = s.undeclare().wait();
+    }
     if let Some(q) = queryable {
         let _ = q.undeclare().wait();
     }
@@ -557,6 +612,18 @@ fn serve(
         (Some(e), None) => eprintln!("{NODE}: stopped on an error: {e}"),
         _ => {}
     }
-    n.publish_status();
-    Ok(n.status(err))
+    let mut status = n.status(err);
+    if let Some((sched, counters, jitter)) = rt_figures {
+        status.state = if status.stopped.is_some() {
+            "stopped"
+        } else {
+            "finished"
+        };
+        status.realtime = Some(counters);
+        status.tick_jitter = Some(jitter.stats());
+        status.scheduling = Some(sched);
+    } else {
+        n.publish_status();
+    }
+    Ok(status)
 }
