@@ -295,11 +295,11 @@ impl Doorbell {
     }
 }
 
-/// The newest message of one kind, handed from writer threads to one reader without a lock: a sequence
+/// The newest message of one kind, handed from writer threads to readers without a lock: a sequence
 /// lock over atomic words. A record is up to two byte strings (a payload and its attachment). Writers
-/// exclude each other by the sequence number (they spin briefly if two write at once); the reader copies
-/// the words out and retries if a writer came in between, so it never waits on a writer that was
-/// descheduled. A record larger than the capacity is refused and counted.
+/// exclude each other by the sequence number (yielding if two write at once); a reader copies the words out
+/// and retries a few times if a writer came in between, and never waits for a writer. A record larger than
+/// the capacity is refused and counted.
 pub struct Slot {
     seq: AtomicU64,
     /// [len0, len1, data...]
@@ -369,7 +369,9 @@ impl Slot {
         let mut s = self.seq.load(Ordering::Relaxed);
         loop {
             if s & 1 == 1 {
-                std::hint::spin_loop();
+                // Another writer is at it: let it finish (writers are zenoh's threads, of one priority;
+                // spinning could wait on one preempted on this CPU).
+                std::thread::yield_now();
                 s = self.seq.load(Ordering::Relaxed);
                 continue;
             }
@@ -405,16 +407,15 @@ impl Slot {
         true
     }
 
-    /// Copies the newest record into `r` if it is newer than `r.seq`; true when it was. No allocation when
-    /// `r` came from [`Record::with_capacity`] of this slot's capacity.
+    /// Copies the newest record into `r` if it is newer than `r.seq`; true when it was. Wait-free: it
+    /// never waits for a writer (a real-time reader that spun on a writer it had preempted on the same CPU
+    /// would wait for ever); a record being written at this instant is read by the next call (the writer
+    /// rings the doorbell when done). No allocation when `r` came from [`Record::with_capacity`] of this
+    /// slot's capacity.
     pub fn read_newer(&self, r: &mut Record) -> bool {
-        loop {
+        for _ in 0..4 {
             let s0 = self.seq.load(Ordering::Acquire);
-            if s0 & 1 == 1 {
-                std::hint::spin_loop();
-                continue;
-            }
-            if s0 == r.seq {
+            if s0 & 1 == 1 || s0 == r.seq {
                 return false;
             }
             let la = self.words[0].load(Ordering::Relaxed) as usize;
@@ -437,6 +438,7 @@ impl Slot {
                 return true;
             }
         }
+        false
     }
 }
 

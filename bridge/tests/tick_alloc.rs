@@ -181,7 +181,11 @@ fn the_realtime_threads_of_both_nodes_do_not_allocate() {
         slots.put(Kind::Joint, s.joint_states, b"");
         slots.put(Kind::Pose, s.tcp_pose, s.tcp_pose_attachment);
         slots.put(Kind::Twist, s.tcp_twist, b"");
-        let c = if k < 2 { &Cell::new(0) } else { &controller_allocs };
+        let c = if k < 2 {
+            &Cell::new(0)
+        } else {
+            &controller_allocs
+        };
         let sample = counted(c, || {
             reader.drain(&mut inputs);
             inputs.complete(&plan.model, &mut data)
@@ -203,6 +207,10 @@ fn the_realtime_threads_of_both_nodes_do_not_allocate() {
     assert!(rp.commanded());
     assert_eq!(rp.c.missed, 0, "every command answered the current state");
     assert_eq!(core.c.commands, ticks);
-    assert_eq!(controller_allocs.get(), 0, "the controller's 1 kHz thread allocated");
+    assert_eq!(
+        controller_allocs.get(),
+        0,
+        "the controller's 1 kHz thread allocated"
+    );
     assert_eq!(plant_allocs.get(), 0, "the plant's 1 kHz thread allocated");
 }

@@ -162,6 +162,10 @@ pub struct PlantStatus {
     /// Realtime: the rules of the robot's control interface (missed ticks, success rate).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub realtime: Option<realtime::RtCounters>,
+    /// Realtime: the state messages put, from the first time a subscriber matched each key (a recorder
+    /// started before the first controller holds exactly these).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub published: Option<realtime::Published>,
     /// Realtime: how late the 1 kHz thread woke for its ticks (µs).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tick_jitter: Option<LatencyStats>,
@@ -257,6 +261,7 @@ impl Node {
             counters: self.core.c.clone(),
             rtt: self.core.rtt.stats(),
             realtime: None,
+            published: None,
             tick_jitter: None,
             scheduling: None,
             error,
@@ -613,13 +618,15 @@ fn serve(
         _ => {}
     }
     let mut status = n.status(err);
-    if let Some((sched, counters, jitter)) = rt_figures {
+    if let Some((sched, mut counters, jitter)) = rt_figures {
+        counters.received = shared.received.load(std::sync::atomic::Ordering::Relaxed);
         status.state = if status.stopped.is_some() {
             "stopped"
         } else {
             "finished"
         };
         status.realtime = Some(counters);
+        status.published = Some(shared.published());
         status.tick_jitter = Some(jitter.stats());
         status.scheduling = Some(sched);
     } else {

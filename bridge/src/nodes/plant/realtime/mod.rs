@@ -53,7 +53,8 @@ pub struct Shared {
     status: Slot,
     /// Rung by the real-time thread after each tick.
     publisher: Doorbell,
-    /// Messages put by the publisher thread, per state key (joint_states, tcp_pose, tcp_twist).
+    /// Messages put by the publisher thread while a subscriber matched, per state key (joint_states,
+    /// tcp_pose, tcp_twist).
     pub published: [AtomicU64; 3],
     /// The real-time thread has ended.
     done: AtomicBool,
@@ -113,6 +114,25 @@ pub enum Event {
     Reset(Query, Result<(Vector7, Vec<u8>), String>),
 }
 
+/// The state messages the publisher thread put (from the first time a subscriber matched each key).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Published {
+    pub joint_states: u64,
+    pub tcp_pose: u64,
+    pub tcp_twist: u64,
+}
+
+impl Shared {
+    pub fn published(&self) -> Published {
+        let n = |i: usize| self.published[i].load(Ordering::Relaxed);
+        Published {
+            joint_states: n(0),
+            tcp_pose: n(1),
+            tcp_twist: n(2),
+        }
+    }
+}
+
 /// The counters of the realtime rules, beside the plant's.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct RtCounters {
@@ -125,6 +145,9 @@ pub struct RtCounters {
     pub communication_errors: u64,
     /// Share of the last 100 ticks (with a command expected) whose command came in time.
     pub success_rate: f64,
+    /// Messages on effort_command that zenoh delivered (each is then applied, late, out of sequence,
+    /// malformed, or superseded).
+    pub received: u64,
     /// Commands that a newer one replaced in the hand-off slot before a tick read them.
     pub superseded: u64,
     /// States the publisher thread did not put because a newer one was ready (it fell behind).
@@ -148,6 +171,9 @@ pub struct RtPlant {
     timeout: Duration,
     refuse_reset: bool,
     events: Sender<Event>,
+    /// This tick's event, sent after the hand-off so that the status the publisher then puts is this
+    /// tick's.
+    pending: Option<Event>,
 }
 
 impl RtPlant {
@@ -173,6 +199,7 @@ impl RtPlant {
             timeout,
             refuse_reset,
             events,
+            pending: None,
         };
         (p, rx)
     }
@@ -237,7 +264,7 @@ impl RtPlant {
             self.flowing = false;
             self.safe = true;
             self.in_a_row = 0;
-            let _ = self.events.send(Event::SessionEnded);
+            self.pending = Some(Event::SessionEnded);
         }
         self.rules(core, now);
         let tau = if self.safe {
@@ -248,6 +275,9 @@ impl RtPlant {
         };
         core.step(&tau)?;
         self.hand_off(core, shared);
+        if let Some(e) = self.pending.take() {
+            let _ = self.events.send(e);
+        }
         Ok(())
     }
 
@@ -281,7 +311,7 @@ impl RtPlant {
                 // A new control session: the first command that answers the current state.
                 self.safe = false;
                 self.in_a_row = 0;
-                let _ = self.events.send(Event::Released);
+                self.pending = Some(Event::Released);
             }
         }
     }
@@ -310,7 +340,7 @@ impl RtPlant {
             self.c.communication_errors += 1;
             core.c.safe_events += 1;
             self.safe = true;
-            let _ = self.events.send(Event::CommunicationError);
+            self.pending = Some(Event::CommunicationError);
         } else if now >= self.last_command + self.timeout {
             core.c.safe_events += 1;
             self.safe = true;

@@ -55,7 +55,7 @@ impl Snapshot {
             r.states_not_published,
             self.state as u64,
             self.stamp_ns as u64,
-            0,
+            r.received,
             0,
             0,
         ]
@@ -96,6 +96,7 @@ impl Snapshot {
                 communication_errors: w(17),
                 success_rate: f64::from_bits(w(18)),
                 superseded: w(19),
+                received: w(23),
                 states_not_published: w(20),
             },
             state: w(21) as u8,
@@ -125,26 +126,34 @@ pub(super) fn publish_loop(
     let mut snap = Snapshot::default();
     let mut last_status = Instant::now() - STATUS_PERIOD;
     let mut not_published = 0u64;
+    let mut matched = [false; 3];
     loop {
         let done = shared.done.load(Ordering::Acquire);
         let before = js.seq;
+        // States are put from the moment a subscriber first matched (none listens before: nothing is lost),
+        // and every one put is counted: a recorder started before the first controller holds them all.
+        let mut put = |p: &zenoh::pubsub::Publisher<'static>, r: &Record, i: usize| {
+            matched[i] = matched[i] || p.matching_status().wait().is_ok_and(|m| m.matching());
+            if !matched[i] {
+                return;
+            }
+            let mut b = p.put(r.payload().to_vec());
+            if let Some(a) = r.attachment() {
+                b = b.attachment(a.to_vec());
+            }
+            if b.wait().is_ok() {
+                shared.published[i].fetch_add(1, Ordering::Relaxed);
+            }
+        };
         if shared.joint_states.read_newer(&mut js) {
             not_published += ((js.seq - before) / 2).saturating_sub(1);
-            if pubs.joint_states.put(js.payload().to_vec()).wait().is_ok() {
-                shared.published[0].fetch_add(1, Ordering::Relaxed);
-            }
+            put(&pubs.joint_states, &js, 0);
         }
         if shared.tcp_pose.read_newer(&mut pose) {
-            let att = pose.attachment().unwrap_or_default().to_vec();
-            let put = pubs.tcp_pose.put(pose.payload().to_vec()).attachment(att);
-            if put.wait().is_ok() {
-                shared.published[1].fetch_add(1, Ordering::Relaxed);
-            }
+            put(&pubs.tcp_pose, &pose, 1);
         }
-        if shared.tcp_twist.read_newer(&mut twist)
-            && pubs.tcp_twist.put(twist.payload().to_vec()).wait().is_ok()
-        {
-            shared.published[2].fetch_add(1, Ordering::Relaxed);
+        if shared.tcp_twist.read_newer(&mut twist) {
+            put(&pubs.tcp_twist, &twist, 2);
         }
         if shared.status.read_newer(&mut status) {
             if let Some(s) = Snapshot::decode(status.payload()) {
@@ -226,6 +235,7 @@ fn status_of(
         stamp_ns: s.stamp_ns,
         counters: s.counters.clone(),
         realtime: Some(s.rt),
+        published: None,
         tick_jitter: None,
         scheduling: None,
         rtt: Default::default(),
