@@ -383,7 +383,30 @@ fn record(payload: &[u8]) -> Result<bool, String> {
             };
         }
     };
-    let floats = [
+    let floats = floats_of(&d);
+    if let Some(v) = floats.iter().find(|v| !v.is_finite()) {
+        return Err(format!("decoded a non-finite value {v}: {d:?}"));
+    }
+    // The node's derivation.
+    let (p, q) = (Vector3::from(&d.p_d), d.q_d.to_array());
+    let ns = 1_700_000_000_000_000_000;
+    pose_in_frame_json(ns, FRAME_BASE, &p, q).map_err(|e| format!("pose: {e}"))?;
+    frame_transform_json(ns, FRAME_BASE, FRAME_TCP_DESIRED, &p, q)
+        .map_err(|e| format!("transform: {e}"))?;
+    // What was decoded is what a writer of it sends: written again and decoded, the same message (each
+    // number to within an ulp or two: serde_json's parser without its `float_roundtrip` feature is not
+    // correctly rounded).
+    let mut buf = Vec::new();
+    d.write_json(&mut buf).map_err(|e| format!("write: {e}"))?;
+    match serde_json::from_slice::<DiagnosticsMsg>(&buf) {
+        Ok(back) if same(&back, &d) => Ok(true),
+        other => Err(format!("does not round-trip: {d:?} -> {other:?}")),
+    }
+}
+
+/// Every number of a message (the bounds that are null left out).
+fn floats_of(d: &DiagnosticsMsg) -> Vec<f64> {
+    let mut v = vec![
         d.t,
         d.s,
         d.s_dot,
@@ -402,22 +425,32 @@ fn record(payload: &[u8]) -> Result<bool, String> {
         d.q_d.z,
         d.q_d.w,
     ];
-    if let Some(v) = floats.iter().find(|v| !v.is_finite()) {
-        return Err(format!("decoded a non-finite value {v}: {d:?}"));
-    }
-    // The node's derivation.
-    let (p, q) = (Vector3::from(&d.p_d), d.q_d.to_array());
-    let ns = 1_700_000_000_000_000_000;
-    pose_in_frame_json(ns, FRAME_BASE, &p, q).map_err(|e| format!("pose: {e}"))?;
-    frame_transform_json(ns, FRAME_BASE, FRAME_TCP_DESIRED, &p, q)
-        .map_err(|e| format!("transform: {e}"))?;
-    // What was decoded is what a writer of it sends.
-    let mut buf = Vec::new();
-    d.write_json(&mut buf).map_err(|e| format!("write: {e}"))?;
-    match serde_json::from_slice::<DiagnosticsMsg>(&buf) {
-        Ok(back) if back == d => Ok(true),
-        other => Err(format!("does not round-trip: {d:?} -> {other:?}")),
-    }
+    v.extend(
+        [d.s_ddot_min, d.s_ddot_max, d.s_ddot_cap]
+            .into_iter()
+            .flatten(),
+    );
+    v
+}
+
+/// Within a few ulps (relative 1e-15, or 1e-300 near zero).
+fn close(a: f64, b: f64) -> bool {
+    a == b || (a - b).abs() <= 1e-15 * a.abs().max(b.abs()) + 1e-300
+}
+
+/// The same message, the numbers within a few ulps.
+fn same(a: &DiagnosticsMsg, b: &DiagnosticsMsg) -> bool {
+    let bounds =
+        |d: &DiagnosticsMsg| [d.s_ddot_min, d.s_ddot_max, d.s_ddot_cap].map(|x| x.is_some());
+    let (fa, fb) = (floats_of(a), floats_of(b));
+    a.timestamp == b.timestamp
+        && a.stage == b.stage
+        && a.phase == b.phase
+        && a.status == b.status
+        && a.feasible == b.feasible
+        && bounds(a) == bounds(b)
+        && fa.len() == fb.len()
+        && fa.iter().zip(&fb).all(|(x, y)| close(*x, *y))
 }
 
 #[test]
@@ -474,6 +507,12 @@ fn what_the_decoder_takes_and_refuses() {
     assert_eq!(d.q_d.to_array(), [0.0; 4]);
     let nsec = with("\"nsec\":", "\"nsec\":4294967295,\"was\":");
     assert_eq!(record(nsec.as_bytes()), Ok(true));
+    // The case that showed the parser's rounding: `w` written as 1e-97 reads back within an ulp of it
+    // (9.999999999999999e-98 without serde_json's `float_roundtrip`).
+    let tiny = with("\"w\":1e-17", "\"w\":1e-97");
+    assert_eq!(record(tiny.as_bytes()), Ok(true));
+    let d: DiagnosticsMsg = serde_json::from_str(&tiny).unwrap();
+    assert!(close(d.q_d.w, 1e-97), "{}", d.q_d.w);
     for bad in [
         with("\"t\":0.25", "\"t\":1e400"),
         with("\"t\":0.25", "\"t\":NaN"),

@@ -27,6 +27,10 @@ pub enum Redundancy {
     Posture { q: [f64; NJ], gain: f64 },
 }
 
+/// The largest number of IK samples a joint path takes (they are allocated up front: a larger number is a
+/// typo, and one beyond the address space a panic).
+pub const MAX_IK_SAMPLES: usize = 1_000_000;
+
 /// Settings of the IK solver and of the joint path.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -248,6 +252,12 @@ impl JointPath {
         if cfg.samples < 2 {
             return Err(IkError::Config(format!(
                 "samples must be at least 2, got {}",
+                cfg.samples
+            )));
+        }
+        if cfg.samples > MAX_IK_SAMPLES {
+            return Err(IkError::Config(format!(
+                "samples must be at most {MAX_IK_SAMPLES}, got {}",
                 cfg.samples
             )));
         }

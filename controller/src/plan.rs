@@ -8,6 +8,10 @@ use crate::path::{PathDescription, PathError, PosePath};
 use crate::topp::{self, Profile, Scheme, ToppError, ToppProblem};
 use serde::{Deserialize, Serialize};
 
+/// The largest `grid_intervals` a plan takes (the grid and its tables are allocated up front: a larger
+/// number is a typo, and one beyond the address space a panic).
+pub const MAX_GRID_INTERVALS: usize = 1_000_000;
+
 /// Settings of the planner.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -155,6 +159,12 @@ impl Plan {
         if cfg.grid_intervals < 2 {
             return Err(PlanError::Config(format!(
                 "grid_intervals must be at least 2, got {}",
+                cfg.grid_intervals
+            )));
+        }
+        if cfg.grid_intervals > MAX_GRID_INTERVALS {
+            return Err(PlanError::Config(format!(
+                "grid_intervals must be at most {MAX_GRID_INTERVALS}, got {}",
                 cfg.grid_intervals
             )));
         }

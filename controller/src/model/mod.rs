@@ -197,15 +197,10 @@ impl Model {
     /// URDF's `tcp_frame`; the flange's when there is none), replacing the description's offset; not
     /// length-scaled.
     pub fn with_tcp_offset(&self, offset: f64) -> Result<Model, ModelError> {
-        if !offset.is_finite() {
-            return Err(ModelError::Invalid {
-                file: "<tcp offset>".into(),
-                field: "tcp_offset".into(),
-                message: format!("must be finite, got {offset}"),
-            });
-        }
         let mut d = self.description.clone();
         d.tcp_offset = offset;
+        // The model file's checks: finite, and at most an arm's length.
+        check::validate(&d, "<tcp offset>")?;
         Ok(Self::derive(d, self.length_scale, self.mass_scale))
     }
 
@@ -269,6 +264,9 @@ impl Model {
                 *v *= mass_scale;
             }
         }
+        // The scaled values pass the model file's checks (a finite scale can still carry a length or a mass
+        // beyond any arm's, or to ±∞).
+        check::validate(&d, "<perturbation>")?;
         Ok(Self::derive(
             d,
             self.length_scale * length_scale,

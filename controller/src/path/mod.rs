@@ -217,6 +217,10 @@ impl Default for PathDescription {
     }
 }
 
+/// The largest coordinate (m), radius (m) or axis entry a path description may give: far beyond any arm's
+/// reach, and small enough that the path's derivatives stay finite (a radius of 1e308 m has an infinite p').
+pub const MAX_COORDINATE: f64 = 1e6;
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PathFile {
@@ -241,10 +245,15 @@ impl PathDescription {
             message,
         };
         let finite3 = |field: &str, v: &[f64; 3]| {
-            if v.iter().all(|x| x.is_finite()) {
+            if v.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORDINATE) {
                 Ok(Vector3::from(*v))
             } else {
-                Err(bad(field, format!("must be finite, got {v:?}")))
+                Err(bad(
+                    field,
+                    format!(
+                        "must be finite and at most {MAX_COORDINATE:e} in magnitude, got {v:?}"
+                    ),
+                ))
             }
         };
         match self {
@@ -256,8 +265,11 @@ impl PathDescription {
                 orientation,
             } => {
                 let c = finite3("center", center)?;
-                if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(bad("radius", format!("must be positive, got {radius}")));
+                if !(radius.is_finite() && *radius > 0.0 && *radius <= MAX_COORDINATE) {
+                    return Err(bad(
+                        "radius",
+                        format!("must be positive and at most {MAX_COORDINATE:e} m, got {radius}"),
+                    ));
                 }
                 let u = finite3("u", u)?;
                 let v = finite3("v", v)?;

@@ -1,6 +1,6 @@
 //! Orientation descriptions and the SO(3) exponential and logarithm.
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The skew matrix S(w), S(w) x = w × x.
@@ -47,13 +47,16 @@ impl ElementaryRotation {
         if !angle.is_finite() {
             return Err(OrientationError::NotFinite(self.axis.clone()));
         }
+        // exp(S(axis · angle)) without the rotation vector, whose norm overflows for a huge finite angle (its
+        // exponential is then NaN): the unit axis signed as the angle, and |angle|, as `exp_so3` takes them.
+        let s = angle.signum();
         let axis = match self.axis.as_str() {
-            "x" => Vector3::x(),
-            "y" => Vector3::y(),
-            "z" => Vector3::z(),
+            "x" => Vector3::x() * s,
+            "y" => Vector3::y() * s,
+            "z" => Vector3::z() * s,
             other => return Err(OrientationError::UnknownAxis(other.to_owned())),
         };
-        Ok(exp_so3(&(axis * angle)))
+        Ok(*Rotation3::from_axis_angle(&Unit::new_unchecked(axis), angle.abs()).matrix())
     }
 }
 
@@ -109,7 +112,12 @@ impl OrientationDescription {
             OrientationDescription::Matrix { matrix } => {
                 let m = Matrix3::from_fn(|i, j| matrix[i][j]);
                 let err = (m.transpose() * m - Matrix3::identity()).abs().max();
-                if !err.is_finite() || err > 1e-6 || m.determinant() < 0.0 {
+                // `max` passes over NaN entries: a matrix with one is refused here, not by `err`.
+                if m.iter().any(|x| !x.is_finite())
+                    || !err.is_finite()
+                    || err > 1e-6
+                    || m.determinant() < 0.0
+                {
                     return Err(OrientationError::NotRotation {
                         matrix: *matrix,
                         err,

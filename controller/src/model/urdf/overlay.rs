@@ -67,7 +67,13 @@ pub struct JointOverlay {
 impl UrdfOverlay {
     /// Whether a TOML text is an overlay (it has a top-level `urdf` key).
     pub fn is_overlay(text: &str) -> bool {
-        toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("urdf"))
+        // Only the `urdf` key is read: a value elsewhere that a `toml::Table` cannot hold but a float field
+        // takes (an integer beyond i64) must not make an overlay a TOML model file.
+        #[derive(serde::Deserialize)]
+        struct Probe {
+            urdf: Option<serde::de::IgnoredAny>,
+        }
+        toml::from_str::<Probe>(text).is_ok_and(|p| p.urdf.is_some())
     }
 
     /// Parses an overlay; `file` names it in errors.
