@@ -30,6 +30,9 @@ pub enum Redundancy {
 /// The largest number of IK samples a joint path takes (they are allocated up front: a larger number is a
 /// typo, and one beyond the address space a panic).
 pub const MAX_IK_SAMPLES: usize = 1_000_000;
+/// The most Newton iterations per IK sample (more is a typo, and a planner that never ends on an unreachable
+/// path).
+pub const MAX_IK_ITERATIONS: usize = 100_000;
 
 /// Settings of the IK solver and of the joint path.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -253,6 +256,12 @@ impl JointPath {
             return Err(IkError::Config(format!(
                 "samples must be at least 2, got {}",
                 cfg.samples
+            )));
+        }
+        if cfg.max_iterations > MAX_IK_ITERATIONS {
+            return Err(IkError::Config(format!(
+                "max_iterations must be at most {MAX_IK_ITERATIONS}, got {}",
+                cfg.max_iterations
             )));
         }
         if cfg.samples > MAX_IK_SAMPLES {

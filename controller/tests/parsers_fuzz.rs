@@ -993,6 +993,11 @@ fn regression_a_huge_plan_size_is_refused_not_a_panic() {
         ),
         ("[plan.ik]\nsamples = 9223372036854775807\n", "samples"),
         ("[plan.ik]\nsamples = 10000000000\n", "samples"),
+        // Not a panic but a planner that never ends on an unreachable path.
+        (
+            "[plan.ik]\nmax_iterations = 10000000000\n",
+            "max_iterations",
+        ),
     ] {
         let f = SetupFile::parse::<NoTable, NoTable>(text, "r.toml", None).unwrap();
         let s = Setup::<NoTable, NoTable>::build(Some(&f), &Overrides::new()).unwrap();

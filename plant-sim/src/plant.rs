@@ -200,6 +200,20 @@ pub struct Plant {
     noise: u64,
 }
 
+/// The most integration substeps per control step (more is a typo, and a step that never ends).
+pub const MAX_SUBSTEPS: usize = 10_000;
+/// The largest velocity-noise standard deviation (rad/s): beyond any sensor's.
+pub const MAX_DQ_NOISE_STD: f64 = 1e3;
+
+fn check_substeps(n: usize) -> Result<(), PlantError> {
+    if !(1..=MAX_SUBSTEPS).contains(&n) {
+        return Err(PlantError::Config(format!(
+            "substeps must be in 1..={MAX_SUBSTEPS}, got {n}"
+        )));
+    }
+    Ok(())
+}
+
 impl Plant {
     /// The true robot: `nominal` perturbed by the configuration's scales, at rest at `q0`.
     pub fn new(nominal: &Model, cfg: PlantConfig, q0: Vector7) -> Result<Plant, PlantError> {
@@ -209,9 +223,7 @@ impl Plant {
                 cfg.dt
             )));
         }
-        if cfg.substeps == 0 {
-            return Err(PlantError::Config("substeps must be at least 1".into()));
-        }
+        check_substeps(cfg.substeps)?;
         if q0.iter().any(|v| !v.is_finite()) {
             return Err(PlantError::Config(format!(
                 "q0 must be finite, got {:?}",
@@ -231,9 +243,9 @@ impl Plant {
                 .with_tcp_offset(o)
                 .map_err(|e| PlantError::Config(format!("tcp_offset: {e}")))?;
         }
-        if !(cfg.dq_noise_std.is_finite() && cfg.dq_noise_std >= 0.0) {
+        if !(cfg.dq_noise_std.is_finite() && (0.0..=MAX_DQ_NOISE_STD).contains(&cfg.dq_noise_std)) {
             return Err(PlantError::Config(format!(
-                "dq_noise_std must be a finite non-negative number, got {}",
+                "dq_noise_std must be in [0, {MAX_DQ_NOISE_STD}] rad/s, got {}",
                 cfg.dq_noise_std
             )));
         }
@@ -274,9 +286,7 @@ impl Plant {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(PlantError::Config(format!("dt must be positive, got {dt}")));
         }
-        if substeps == 0 {
-            return Err(PlantError::Config("substeps must be at least 1".into()));
-        }
+        check_substeps(substeps)?;
         self.cfg.dt = dt;
         self.cfg.substeps = substeps;
         Ok(())

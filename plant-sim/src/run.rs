@@ -131,6 +131,9 @@ pub struct RunOutcome {
 pub enum RunError {
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A run limit out of its range.
+    #[error("run limits: {0}")]
+    Limits(String),
     #[error(transparent)]
     Plant(#[from] PlantError),
 }
@@ -145,6 +148,32 @@ pub struct RunLimits {
     pub tail_ticks: u64,
     /// Stop at the first commanded-torque violation on the path (for tuning).
     pub stop_on_violation: bool,
+}
+
+/// The largest `time_factor` and `tail_ticks` a run takes (a run of 1e3 × T_nom, or 1e7 ticks after the
+/// path, is already hours).
+pub const MAX_TIME_FACTOR: f64 = 1e3;
+pub const MAX_TAIL_TICKS: u64 = 10_000_000;
+
+impl RunLimits {
+    /// Checks the limits: `time_factor` in (0, 1e3], `tail_ticks` at most 1e7.
+    pub fn validate(&self) -> Result<(), RunError> {
+        if !(self.time_factor.is_finite() && self.time_factor > 0.0)
+            || self.time_factor > MAX_TIME_FACTOR
+        {
+            return Err(RunError::Limits(format!(
+                "time_factor must be in (0, {MAX_TIME_FACTOR}], got {}",
+                self.time_factor
+            )));
+        }
+        if self.tail_ticks > MAX_TAIL_TICKS {
+            return Err(RunError::Limits(format!(
+                "tail_ticks must be at most {MAX_TAIL_TICKS}, got {}",
+                self.tail_ticks
+            )));
+        }
+        Ok(())
+    }
 }
 
 impl Default for RunLimits {
@@ -167,6 +196,7 @@ pub fn run(
     limits: &RunLimits,
     record: bool,
 ) -> Result<RunOutcome, RunError> {
+    limits.validate()?;
     let mut controller = Controller::new(plan.clone(), ctrl.clone())?;
     let mut plant = Plant::new(nominal, plant_cfg.clone(), plan.q_start())?;
     let dt = ctrl.dt;

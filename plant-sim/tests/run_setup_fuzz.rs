@@ -39,10 +39,14 @@ fn plant_error(e: &PlantError) -> Outcome {
     }
 }
 
-/// The plant sizes a case steps (time, not validity: `substeps` has no upper bound, see the report).
+/// The plant sizes a case steps (time, not validity: up to `tspvc_plant_sim::plant::MAX_SUBSTEPS` are valid,
+/// and slow to step).
 const MAX_SUBSTEPS: usize = 64;
 
 fn check(s: &RunSetup, panda: &Model) -> Outcome {
+    if let Err(e) = s.run.validate() {
+        return named(&e);
+    }
     if let Err(e) = s.controller.validate() {
         return Outcome::Broken(format!("built a setup whose controller is invalid: {e}"));
     }
@@ -81,13 +85,8 @@ fn check(s: &RunSetup, panda: &Model) -> Outcome {
     match plant.step(&tau) {
         Ok(()) => {
             let meas = plant.measure();
-            // Known, and not this test's to fix (plant-sim/src): `dq_noise_std` is checked finite but not
-            // bounded, and a standard deviation near 1e308 makes the measured q̇ infinite (the controller then
-            // refuses the measurement as invalid). The true state is checked; the measured q̇ only below that.
-            let noisy = s.plant.dq_noise_std > 1e100;
-            if meas.q.iter().all(|x| x.is_finite())
-                && (noisy || meas.dq.iter().all(|x| x.is_finite()))
-            {
+            // `dq_noise_std` is bounded (it once took 1e308 and gave an infinite measured q̇).
+            if meas.q.iter().all(|x| x.is_finite()) && meas.dq.iter().all(|x| x.is_finite()) {
                 Outcome::Accepted
             } else {
                 Outcome::Broken(format!(
@@ -161,6 +160,8 @@ const FRAGMENTS: &[&str] = &[
     "mass_scale = 1e308",
     "length_scale = 1e-308",
     "dq_noise_std = -1.0",
+    "dq_noise_std = 1e308",
+    "substeps = 1000000",
     "noise_seed = 0",
     "noise_seed = -1",
     "tcp_offset = 1e308",
@@ -187,4 +188,40 @@ fn the_run_setup_file_survives_any_input() {
             Err(e) => setup_error(&e),
         }
     });
+}
+
+/// Regression cases of what the fuzz target found: values that passed and then hung a run or gave an
+/// infinite measurement are named errors.
+#[test]
+fn regression_run_limits_substeps_and_noise_are_bounded() {
+    use tspvc_plant_sim::plant::Plant;
+    let panda = Model::panda();
+    let cfg = |f: &dyn Fn(&mut PlantConfig)| {
+        let mut c = PlantConfig::default();
+        f(&mut c);
+        Plant::new(&panda, c, panda.ready)
+            .err()
+            .map(|e| e.to_string())
+    };
+    assert!(cfg(&|c| c.substeps = 1_000_000)
+        .unwrap()
+        .contains("substeps"));
+    assert!(cfg(&|c| c.dq_noise_std = 1e308)
+        .unwrap()
+        .contains("dq_noise_std"));
+    assert!(cfg(&|c| c.substeps = 4).is_none());
+    let lim = |time_factor: f64, tail_ticks: u64| {
+        RunLimits {
+            time_factor,
+            tail_ticks,
+            stop_on_violation: false,
+        }
+        .validate()
+        .err()
+        .map(|e| e.to_string())
+    };
+    assert!(lim(f64::NAN, 0).unwrap().contains("time_factor"));
+    assert!(lim(0.0, 0).unwrap().contains("time_factor"));
+    assert!(lim(5.0, u64::MAX).unwrap().contains("tail_ticks"));
+    assert_eq!(lim(5.0, 100), None);
 }
