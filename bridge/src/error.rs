@@ -51,6 +51,13 @@ pub enum NodeError {
         #[source]
         source: serde_json::Error,
     },
+    /// A certificate that could not be made (`certs`).
+    #[error("{what}: {source}")]
+    Certificate {
+        what: String,
+        #[source]
+        source: rcgen::Error,
+    },
     /// The benchmark could not run or read one of its children.
     #[error("bench: {0}")]
     Bench(String),

@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use tspvc_bridge::bench;
+use tspvc_bridge::certs;
 use tspvc_bridge::error::NodeError;
 use tspvc_bridge::nodes::{controller, plant, record};
 
@@ -28,6 +29,8 @@ enum Cmd {
     Record(record::RecordArgs),
     /// Lockstep steps per second and round-trip times beside the in-process loop; 1 kHz realtime misses.
     Bench(bench::BenchArgs),
+    /// Makes a test CA and a certificate per role (plant, controller, recorder, observer) for --tls.
+    Certs(certs::CertsArgs),
 }
 
 /// The process's stop flag, set by SIGINT and SIGTERM.
@@ -70,6 +73,11 @@ fn run(cli: &Cli, stop: &AtomicBool) -> Result<u8, NodeError> {
             }
             rep.exit_code()
         }
+        Cmd::Certs(a) => {
+            let written = certs::run(a)?;
+            certs::print(a, &written);
+            0
+        }
         Cmd::Bench(a) => {
             let r = bench::run(a, stop)?;
             if a.json {
@@ -104,6 +112,7 @@ fn main() -> ExitCode {
         Cmd::Controller(_) => "controller",
         Cmd::Record(_) => "record",
         Cmd::Bench(_) => "bench",
+        Cmd::Certs(_) => "certs",
     };
     match run(&cli, &stop) {
         Ok(code) => ExitCode::from(code),
