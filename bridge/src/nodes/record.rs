@@ -220,7 +220,7 @@ pub fn run(a: &RecordArgs, stop: &AtomicBool) -> Result<RecordSummary, NodeError
     // Created here, so that a bad path fails before anything else.
     let mut rec = McapRecorder::create_with(&a.out, &options)?;
     let keys = Keys::new(&a.common.robot);
-    let session = session::open(&a.common, Role::Client)?;
+    let session = session::open(&a.common, Role::Recorder)?;
     let (tx, rx) = mpsc::channel::<Item>();
     let mut ch = Channels {
         robot_prefix: format!("{}/{}/", crate::protocol::PREFIX, keys.robot),

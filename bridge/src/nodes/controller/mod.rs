@@ -74,7 +74,7 @@ pub fn run(a: &ControllerArgs, stop: &AtomicBool) -> Result<ControllerReport, No
             }
         );
     }
-    let session = session::open(&a.common, Role::Client)?;
+    let session = session::open(&a.common, Role::Controller)?;
     let r = drive(a, &session, &s, stop, fmu);
     session::close(session);
     r
