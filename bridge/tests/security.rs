@@ -484,7 +484,7 @@ fn an_observer_cannot_feed_states_to_a_running_controller() {
     let words = format!("--listen {ep} --command-timeout-ms 20000");
     let mut p = node(&dir, &c, "plant", &words, &[]);
     let words =
-        format!("--connect {ep} --listen {cep} --json --duration 12 --state-timeout-ms 20000");
+        format!("--connect {ep} --listen {cep} --json --duration 30 --state-timeout-ms 20000");
     let mut ctl = node(&dir, &c, "controller", &words, &[]);
     assert!(
         ctl.wait_for("path controller started", LONG),
