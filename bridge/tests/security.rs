@@ -4,15 +4,17 @@
 //! of the test process; each attack is paired with the same messages sent under the role that may send
 //! them, so that a blocked attack is not merely a malformed one. Ports 17200-17299; every wait is bounded.
 
+mod common;
+
+use common::{counter, scratch, Node, BIN};
 use serde_json::Value;
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use tspvc_bridge::msgs::{JointState, Time};
 use zenoh::Wait;
 
-const BIN: &str = env!("CARGO_BIN_EXE_tspvc-bridge");
 /// Upper bound of a node's run.
 const LONG: Duration = Duration::from_secs(30);
 /// How long a blocked peer is given to receive something it must not.
@@ -20,15 +22,6 @@ const QUIET: Duration = Duration::from_secs(3);
 
 fn tls_ep(port: u16) -> String {
     format!("tls/127.0.0.1:{port}")
-}
-
-fn scratch(test: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("security")
-        .join(test);
-    let _ = fs::remove_dir_all(&d);
-    fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// `tspvc-bridge certs --out dir/<name>`: the folder.
@@ -42,109 +35,6 @@ fn certs(dir: &Path, name: &str) -> PathBuf {
     out
 }
 
-/// A node process: stdout and stderr go to files; killed when dropped.
-struct Node {
-    name: String,
-    child: Child,
-    out: PathBuf,
-    err: PathBuf,
-    status: Option<ExitStatus>,
-}
-
-impl Node {
-    fn spawn(dir: &Path, name: &str, args: &[&str]) -> Node {
-        let (out, err) = (
-            dir.join(format!("{name}.out")),
-            dir.join(format!("{name}.err")),
-        );
-        let child = Command::new(BIN)
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(fs::File::create(&out).unwrap())
-            .stderr(fs::File::create(&err).unwrap())
-            .spawn()
-            .unwrap_or_else(|e| panic!("starting {BIN}: {e}"));
-        let name = name.into();
-        Node {
-            name,
-            child,
-            out,
-            err,
-            status: None,
-        }
-    }
-
-    fn stderr(&self) -> String {
-        fs::read_to_string(&self.err).unwrap_or_default()
-    }
-
-    fn try_status(&mut self) -> Option<ExitStatus> {
-        if self.status.is_none() {
-            self.status = self.child.try_wait().ok().flatten();
-        }
-        self.status
-    }
-
-    /// Waits until stderr contains `text`; false after `timeout` or when the process ended without it.
-    fn wait_for(&mut self, text: &str, timeout: Duration) -> bool {
-        let t0 = Instant::now();
-        while !self.stderr().contains(text) {
-            if t0.elapsed() > timeout || self.try_status().is_some() {
-                return self.stderr().contains(text);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        true
-    }
-
-    /// Waits for the exit (killing the process after `timeout`, which fails the test).
-    fn wait(&mut self, timeout: Duration) -> ExitStatus {
-        let t0 = Instant::now();
-        while t0.elapsed() < timeout {
-            if let Some(s) = self.try_status() {
-                return s;
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        panic!(
-            "{} did not exit in {timeout:?}:\n{}",
-            self.name,
-            self.stderr()
-        );
-    }
-
-    /// SIGINT, then the exit status.
-    fn stop(&mut self) -> ExitStatus {
-        if self.try_status().is_none() {
-            // SAFETY: kill(2) on our own child's pid.
-            unsafe {
-                libc::kill(self.child.id() as libc::pid_t, libc::SIGINT);
-            }
-        }
-        self.wait(Duration::from_secs(20))
-    }
-
-    /// The whole stdout, or its last JSON line, as JSON.
-    fn json(&self) -> Value {
-        let out = fs::read_to_string(&self.out).unwrap_or_default();
-        let last = out.lines().rev().find(|l| l.starts_with('{')).unwrap_or("");
-        serde_json::from_str(out.trim())
-            .or_else(|_| serde_json::from_str(last))
-            .unwrap_or_else(|e| panic!("{}: not JSON ({e}):\n{out}\n{}", self.name, self.stderr()))
-    }
-}
-
-impl Drop for Node {
-    fn drop(&mut self) {
-        if self.try_status().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
 /// `tspvc-bridge CMD --tls CERTS` with the whitespace-separated `words`, then `paths`.
 fn node(dir: &Path, certs: &Path, cmd: &str, words: &str, paths: &[&Path]) -> Node {
     let mut a = vec![cmd, "--tls", certs.to_str().unwrap()];
@@ -153,11 +43,6 @@ fn node(dir: &Path, certs: &Path, cmd: &str, words: &str, paths: &[&Path]) -> No
     Node::spawn(dir, cmd, &a)
 }
 
-fn counter(v: &Value, name: &str) -> u64 {
-    v["counters"][name]
-        .as_u64()
-        .unwrap_or_else(|| panic!("no counter {name} in {v}"))
-}
 
 /// How the test's own session links.
 enum Link<'a> {
