@@ -43,7 +43,6 @@ fn node(dir: &Path, certs: &Path, cmd: &str, words: &str, paths: &[&Path]) -> No
     Node::spawn(dir, cmd, &a)
 }
 
-
 /// How the test's own session links.
 enum Link<'a> {
     /// Plain TCP to a TLS endpoint.
