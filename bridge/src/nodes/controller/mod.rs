@@ -145,16 +145,10 @@ impl Subscriptions {
     }
 }
 
-fn publishers(
-    session: &zenoh::Session,
-    keys: &Keys,
-    lockstep: bool,
-) -> Result<Publishers, NodeError> {
-    let cc = if lockstep {
-        CongestionControl::Block
-    } else {
-        CongestionControl::Drop
-    };
+/// The node's publishers. The command blocks on congestion in both modes: in realtime the publisher thread
+/// is the one that may wait, never the 1 kHz thread.
+fn publishers(session: &zenoh::Session, keys: &Keys) -> Result<Publishers, NodeError> {
+    let cc = CongestionControl::Block;
     let json = |key: &String| {
         session
             .declare_publisher(key.clone())
@@ -198,7 +192,7 @@ fn drive(
         Sink::Channel(tx)
     };
     let subs = Subscriptions::declare(session, &keys, sink)?;
-    let mut out = publishers(session, &keys, !a.realtime)?;
+    let mut out = publishers(session, &keys)?;
     if a.realtime {
         out.handoff = Some(Handoff::default());
     }

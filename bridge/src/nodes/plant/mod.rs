@@ -465,10 +465,9 @@ fn serve(
     core: PlantCore,
     stop: &AtomicBool,
 ) -> Result<PlantStatus, NodeError> {
-    let cc = match mode {
-        Mode::Lockstep => CongestionControl::Block,
-        Mode::Realtime => CongestionControl::Drop,
-    };
+    // Block in both modes: in realtime the publisher thread is the one that may wait, never the 1 kHz thread
+    // (a state it could not hand over is skipped in the slot and counted), and every state put is delivered.
+    let cc = CongestionControl::Block;
     let state_pub = |key: &str, ty: &str| {
         session
             .declare_publisher(key.to_owned())
