@@ -363,16 +363,7 @@ fn garbage_on_the_command_and_state_keys_is_dropped_and_counted() {
         ],
     );
     // A zenoh session of our own, linked to both nodes.
-    let mut cfg = zenoh::Config::default();
-    cfg.insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    cfg.insert_json5("listen/endpoints", "[]").unwrap();
-    cfg.insert_json5(
-        "connect/endpoints",
-        &serde_json::to_string(&[endpoint(port), cep.clone()]).unwrap(),
-    )
-    .unwrap();
-    let s = zenoh::open(cfg).wait().unwrap();
+    let s = peer_session(&[endpoint(port), cep.clone()]);
     // Wait until both links carry data: a state from the plant and diagnostics from the controller.
     let js = s
         .declare_subscriber("tspvc/panda/joint_states")

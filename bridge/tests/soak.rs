@@ -25,16 +25,7 @@ const TIMEOUT_MS: u64 = 100;
 /// The test's own peer: garbage on the command and state keys, and well-formed commands for stamps the
 /// plant never published, every 20 ms until `stop`.
 fn inject(stop: &std::sync::atomic::AtomicBool) -> (u64, u64) {
-    let mut cfg = zenoh::Config::default();
-    cfg.insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    cfg.insert_json5("listen/endpoints", "[]").unwrap();
-    cfg.insert_json5(
-        "connect/endpoints",
-        &serde_json::to_string(&[endpoint(PORT)]).unwrap(),
-    )
-    .unwrap();
-    let s = zenoh::open(cfg).wait().unwrap();
+    let s = peer_session(&[endpoint(PORT)]);
     let js = s
         .declare_subscriber("tspvc/panda/joint_states")
         .wait()

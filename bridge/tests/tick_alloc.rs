@@ -28,6 +28,29 @@ fn counted<T>(total: &Cell<usize>, f: impl FnOnce() -> T) -> T {
     r
 }
 
+/// The controller node's path tick of the built-in controller on `plan`, without recorder or CSV lines.
+fn path_tick(
+    plan: &Arc<tspvc_controller::plan::Plan>,
+    cfg: &tspvc_controller::config::ControllerConfig,
+    names: Vec<String>,
+) -> PathTick {
+    let law = Box::new(Controller::new(plan.clone(), cfg.clone()).unwrap());
+    let acc = MetricsAccumulator::new(
+        plan.model.limits,
+        RunLimits::default(),
+        plan.t_nom(),
+        cfg.dt,
+        cfg.settle_max_time,
+    );
+    let opts = PathOptions {
+        recorder: None,
+        lines: None,
+        duration: None,
+        dt: cfg.dt,
+    };
+    PathTick::new(law, plan.clone(), acc, Encoder::new(names), opts)
+}
+
 #[test]
 fn the_ticks_of_both_nodes_do_not_allocate() {
     let nominal = Model::panda();
@@ -45,21 +68,7 @@ fn the_ticks_of_both_nodes_do_not_allocate() {
     let mut core = PlantCore::new(plant, nominal.clone(), Mode::Lockstep, 5.0);
     let names = nominal.joint_names();
     let mut inputs = Inputs::new(names.clone(), true);
-    let law = Box::new(Controller::new(plan.clone(), cfg.clone()).unwrap());
-    let acc = MetricsAccumulator::new(
-        plan.model.limits,
-        RunLimits::default(),
-        plan.t_nom(),
-        cfg.dt,
-        cfg.settle_max_time,
-    );
-    let opts = PathOptions {
-        recorder: None,
-        lines: None,
-        duration: None,
-        dt: cfg.dt,
-    };
-    let mut path = PathTick::new(law, plan.clone(), acc, Encoder::new(names), opts);
+    let mut path = path_tick(&plan, &cfg, names);
     let (plant_allocs, controller_allocs) = (Cell::new(0), Cell::new(0));
     let mut data = Data::new();
     let mut ticks = 0;
@@ -156,21 +165,7 @@ fn the_realtime_threads_of_both_nodes_do_not_allocate() {
     let slots = StateSlots::new();
     let reader = SlotReader::new(&slots);
     let mut inputs = Inputs::new(names.clone(), true);
-    let law = Box::new(Controller::new(plan.clone(), cfg.clone()).unwrap());
-    let acc = MetricsAccumulator::new(
-        plan.model.limits,
-        RunLimits::default(),
-        plan.t_nom(),
-        cfg.dt,
-        cfg.settle_max_time,
-    );
-    let opts = PathOptions {
-        recorder: None,
-        lines: None,
-        duration: None,
-        dt: cfg.dt,
-    };
-    let mut path = PathTick::new(law, plan.clone(), acc, Encoder::new(names), opts);
+    let mut path = path_tick(&plan, &cfg, names);
     let (plant_allocs, controller_allocs) = (Cell::new(0), Cell::new(0));
     let mut data = Data::new();
     rp.hand_off(&mut core, &shared);

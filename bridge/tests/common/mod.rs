@@ -173,3 +173,18 @@ pub fn counter(v: &Value, name: &str) -> u64 {
         .as_u64()
         .unwrap_or_else(|| panic!("no counter {name} in {v}"))
 }
+
+/// A zenoh peer session of the test's own, connected to `endpoints`, listening nowhere, without scouting.
+pub fn peer_session(endpoints: &[String]) -> zenoh::Session {
+    use zenoh::Wait;
+    let mut cfg = zenoh::Config::default();
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    cfg.insert_json5("listen/endpoints", "[]").unwrap();
+    cfg.insert_json5(
+        "connect/endpoints",
+        &serde_json::to_string(endpoints).unwrap(),
+    )
+    .unwrap();
+    zenoh::open(cfg).wait().unwrap()
+}

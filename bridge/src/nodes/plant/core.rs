@@ -143,6 +143,25 @@ impl PlantCore {
         }
     }
 
+    /// A reset request applied: the plant at the requested state, a new stamp, the history forgotten. The
+    /// position, or why the request was refused (counted malformed).
+    pub fn apply_reset(&mut self, payload: &[u8]) -> Result<Vector7, String> {
+        match parse_reset(payload, &self.plant.model, &self.names) {
+            Ok((pos, vel)) => {
+                self.plant.reset(pos, vel);
+                self.c.resets += 1;
+                self.advance_stamp();
+                self.encode_state();
+                self.forget_history();
+                Ok(pos)
+            }
+            Err(e) => {
+                self.c.malformed += 1;
+                Err(format!("bad reset request: {e}"))
+            }
+        }
+    }
+
     /// Forgets the published states (after a reset).
     pub fn forget_history(&mut self) {
         self.history.clear();

@@ -21,7 +21,7 @@ pub mod clock;
 pub mod core;
 pub mod realtime;
 
-use self::core::{parse_reset, Mode, PlantCore};
+use self::core::{Mode, PlantCore};
 use super::load::LoadArgs;
 use crate::error::NodeError;
 use crate::msgs::{TYPE_JOINT_STATE, TYPE_POSE_STAMPED, TYPE_TWIST_STAMPED};
@@ -33,7 +33,7 @@ use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use tspvc_controller::model::{Model, PayloadDescription};
+use tspvc_controller::model::{Model, PayloadDescription, Vector7};
 use tspvc_controller::setup::{parse_joint_vector, NoTable, Overrides, Setup};
 use tspvc_plant_sim::plant::{BehaviourFlags, Plant, PlantConfig};
 use zenoh::pubsub::Publisher;
@@ -306,50 +306,53 @@ impl Node {
     }
 
     pub fn handle_reset(&mut self, q: Query) -> Result<(), NodeError> {
+        if self.refuse_reset {
+            self.core.c.resets_refused += 1;
+            reply_reset(q, Err(RESET_REFUSED.into()));
+            return Ok(());
+        }
         let payload = q
             .payload()
             .map(|p| p.to_bytes().into_owned())
             .unwrap_or_default();
-        if self.refuse_reset {
-            self.core.c.resets_refused += 1;
-            eprintln!("{NODE}: reset request refused (--refuse-reset)");
-            let _ = q
-                .reply_err("reset refused: this plant does not accept reset requests")
-                .wait();
-            return Ok(());
-        }
-        match parse_reset(&payload, &self.core.plant.model, self.core.names()) {
-            Err(e) => {
-                self.core.c.malformed += 1;
-                eprintln!("{NODE}: bad reset request: {e}");
-                let _ = q.reply_err(format!("bad reset request: {e}")).wait();
-            }
-            Ok((pos, vel)) => {
-                self.core.plant.reset(pos, vel);
-                self.core.c.resets += 1;
-                self.core.advance_stamp();
-                self.core.encode_state();
-                self.core.forget_history();
+        match self.core.apply_reset(&payload) {
+            Ok(pos) => {
                 self.flowing = false;
-                self.safe = self.core.mode == Mode::Realtime;
-                eprintln!(
-                    "{NODE}: reset to q = {:?}",
-                    pos.iter()
-                        .map(|v| (v * 1e4).round() / 1e4)
-                        .collect::<Vec<_>>()
-                );
-                let _ = q
-                    .reply(
-                        q.key_expr().clone(),
-                        self.core.state().joint_states.to_vec(),
-                    )
-                    .encoding(cdr_encoding(TYPE_JOINT_STATE))
-                    .wait();
+                self.safe = false;
+                let js = self.core.state().joint_states.to_vec();
+                reply_reset(q, Ok((pos, js)));
                 self.publish_state()?;
                 self.publish_status();
             }
+            Err(e) => reply_reset(q, Err(e)),
         }
         Ok(())
+    }
+}
+
+/// The answer to a plant that refuses resets (`--refuse-reset`).
+pub(crate) const RESET_REFUSED: &str = "reset refused: this plant does not accept reset requests";
+
+/// Replies to a reset request: the state after the reset (its joint_states), or the reason it was refused;
+/// logs either.
+pub(crate) fn reply_reset(q: Query, r: Result<(Vector7, Vec<u8>), String>) {
+    match r {
+        Ok((pos, joint_states)) => {
+            eprintln!(
+                "{NODE}: reset to q = {:?}",
+                pos.iter()
+                    .map(|v| (v * 1e4).round() / 1e4)
+                    .collect::<Vec<_>>()
+            );
+            let _ = q
+                .reply(q.key_expr().clone(), joint_states)
+                .encoding(cdr_encoding(TYPE_JOINT_STATE))
+                .wait();
+        }
+        Err(e) => {
+            eprintln!("{NODE}: {e}");
+            let _ = q.reply_err(e).wait();
+        }
     }
 }
 

@@ -19,7 +19,7 @@
 mod publisher;
 
 use self::publisher::{publish_loop, Snapshot, SNAPSHOT_BYTES};
-use super::core::{parse_reset, PlantCore};
+use super::core::PlantCore;
 use super::{Inbox, Pubs, NODE};
 use crate::error::NodeError;
 use crate::rt::{self, Doorbell, Record, RtArgs, RtReport, Slot};
@@ -214,33 +214,23 @@ impl RtPlant {
     pub fn reset(&mut self, core: &mut PlantCore, q: Query) -> bool {
         if self.refuse_reset {
             core.c.resets_refused += 1;
-            let why = "reset refused: this plant does not accept reset requests".to_string();
-            let _ = self.events.send(Event::Reset(q, Err(why)));
+            let _ = self
+                .events
+                .send(Event::Reset(q, Err(super::RESET_REFUSED.into())));
             return false;
         }
         let payload = q
             .payload()
             .map(|p| p.to_bytes().into_owned())
             .unwrap_or_default();
-        let r = match parse_reset(&payload, &core.plant.model, core.names()) {
-            Ok((pos, vel)) => {
-                core.plant.reset(pos, vel);
-                core.c.resets += 1;
-                core.advance_stamp();
-                core.encode_state();
-                core.forget_history();
-                self.flowing = false;
-                self.safe = true;
-                self.held_stamp = None;
-                self.in_a_row = 0;
-                // A reset is rare: the reply's copy of the state may allocate.
-                Ok((pos, core.state().joint_states.to_vec()))
-            }
-            Err(e) => {
-                core.c.malformed += 1;
-                Err(format!("bad reset request: {e}"))
-            }
-        };
+        let r = core.apply_reset(&payload).map(|pos| {
+            self.flowing = false;
+            self.safe = true;
+            self.held_stamp = None;
+            self.in_a_row = 0;
+            // A reset is rare: the reply's copy of the state may allocate.
+            (pos, core.state().joint_states.to_vec())
+        });
         let ok = r.is_ok();
         let _ = self.events.send(Event::Reset(q, r));
         ok

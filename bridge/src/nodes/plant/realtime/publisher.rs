@@ -3,15 +3,11 @@
 //! reset requests, and prints the node's events.
 
 use super::{Event, RtCounters, Shared, MAX_MISSED_IN_A_ROW, SLOT_BYTES};
-use crate::msgs::TYPE_JOINT_STATE;
 use crate::nodes::plant::{PlantCountersJson, PlantStatus, Pubs, NODE, STATUS_PERIOD};
-use crate::protocol::cdr_encoding;
 use crate::rt::{self, Record, RtArgs};
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
-use tspvc_controller::model::Vector7;
-use zenoh::query::Query;
 use zenoh::Wait;
 
 pub(super) const SNAPSHOT_WORDS: usize = 26;
@@ -177,7 +173,7 @@ pub(super) fn publish_loop(
                     "{NODE}: the controller ended its session; safe command (gravity compensation with \
                      joint damping)"
                 ),
-                Event::Reset(q, r) => reply_reset(q, r),
+                Event::Reset(q, r) => crate::nodes::plant::reply_reset(q, r),
             }
         }
         if last_raise.elapsed() >= Duration::from_millis(500) {
@@ -196,27 +192,6 @@ pub(super) fn publish_loop(
             return;
         }
         shared.publisher.wait(Duration::from_millis(10));
-    }
-}
-
-fn reply_reset(q: Query, r: Result<(Vector7, Vec<u8>), String>) {
-    match r {
-        Ok((pos, joint_states)) => {
-            eprintln!(
-                "{NODE}: reset to q = {:?}",
-                pos.iter()
-                    .map(|v| (v * 1e4).round() / 1e4)
-                    .collect::<Vec<_>>()
-            );
-            let _ = q
-                .reply(q.key_expr().clone(), joint_states)
-                .encoding(cdr_encoding(TYPE_JOINT_STATE))
-                .wait();
-        }
-        Err(e) => {
-            eprintln!("{NODE}: {e}");
-            let _ = q.reply_err(e).wait();
-        }
     }
 }
 
