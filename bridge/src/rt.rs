@@ -44,6 +44,10 @@ impl Default for RtArgs {
     }
 }
 
+/// SCHED_FIFO, and threads the real-time thread starts begin with normal scheduling (a writer thread that
+/// compresses an MCAP file must not inherit the 1 kHz thread's priority; the helpers set theirs).
+const FIFO: libc::c_int = libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK;
+
 /// What [`enter`] obtained (printed at start, in the status and the summary).
 #[derive(Clone, Default, serde::Serialize)]
 pub struct RtReport {
@@ -146,7 +150,7 @@ pub fn enter(a: &RtArgs, node: &str) -> RtReport {
             sched_priority: a.rt_priority,
         };
         // SAFETY: `p` is a valid sched_param that outlives the call; pid 0 is the calling thread.
-        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) } == 0 {
+        if unsafe { libc::sched_setscheduler(0, FIFO, &p) } == 0 {
             r.fifo_priority = Some(a.rt_priority);
         } else {
             r.warnings.push(format!(
@@ -171,7 +175,7 @@ pub fn enter_helper(a: &RtArgs) {
             sched_priority: a.rt_priority - 1,
         };
         // SAFETY: as in `enter`.
-        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) };
+        unsafe { libc::sched_setscheduler(0, FIFO, &p) };
     }
 }
 
@@ -206,13 +210,13 @@ pub fn raise_zenoh_threads(a: &RtArgs) -> usize {
         // SAFETY: sched_getscheduler/sched_setscheduler take a thread id of this process and a valid
         // sched_param; a thread that has ended makes them fail, nothing else.
         unsafe {
-            if libc::sched_getscheduler(tid) == libc::SCHED_FIFO {
+            if libc::sched_getscheduler(tid) & !libc::SCHED_RESET_ON_FORK == libc::SCHED_FIFO {
                 continue;
             }
             let p = libc::sched_param {
                 sched_priority: a.rt_priority - 2,
             };
-            if libc::sched_setscheduler(tid, libc::SCHED_FIFO, &p) == 0 {
+            if libc::sched_setscheduler(tid, FIFO, &p) == 0 {
                 raised += 1;
             }
         }
