@@ -509,7 +509,7 @@ fn control(
                         let (r, held) = hold::hold_while(
                             slots,
                             out,
-                            &names_of(model),
+                            &inp_names(model),
                             tau,
                             last,
                             &a.rt,
@@ -573,10 +573,6 @@ fn control(
         write_ticks(p, &approach_lines)?;
     }
     Ok(())
-}
-
-fn names_of(model: &tspvc_controller::model::Model) -> Vec<String> {
-    model.joint_names()
 }
 
 fn inp_names(model: &tspvc_controller::model::Model) -> Vec<String> {

@@ -30,8 +30,8 @@ use std::time::{Duration, Instant};
 use tspvc_controller::model::Vector7;
 use zenoh::query::Query;
 
-/// The control period of the simulated robot.
-pub const PERIOD: Duration = Duration::from_millis(1);
+/// The control period of the simulated robot (one for both loops).
+pub use super::clock::PERIOD;
 /// Missed ticks in a row that stop the robot (libfranka: 20).
 pub const MAX_MISSED_IN_A_ROW: u32 = 20;
 /// The window of the success rate (libfranka: the last 100 commands).
