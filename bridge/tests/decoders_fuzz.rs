@@ -64,15 +64,20 @@ fn mutate(base: &[u8], rng: &mut rand::rngs::StdRng) -> Vec<u8> {
 }
 
 /// Runs `decode` on CASES mutations of `base`; every error must say what it is. Returns (ok, err).
-fn fuzz(base: &[u8], seed: u64, decode: &dyn Fn(&[u8]) -> Result<(), String>) -> (usize, usize) {
+fn fuzz<T, E: std::fmt::Display>(
+    base: &[u8],
+    seed: u64,
+    decode: impl Fn(&[u8]) -> Result<T, E>,
+) -> (usize, usize) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let (mut ok, mut err) = (0, 0);
     assert!(decode(base).is_ok(), "the unmutated message decodes");
     for _ in 0..CASES {
         let m = mutate(base, &mut rng);
         match decode(&m) {
-            Ok(()) => ok += 1,
+            Ok(_) => ok += 1,
             Err(e) => {
+                let e = e.to_string();
                 assert!(e.len() > 8, "an error that says nothing: {e:?} for {m:?}");
                 err += 1;
             }
@@ -101,15 +106,9 @@ fn joint_state() -> Vec<u8> {
 #[test]
 fn joint_state_decoders_survive_any_input() {
     let base = joint_state();
-    fuzz(&base, 1, &|b| {
-        JointState::decode(b).map(|_| ()).map_err(|e| e.to_string())
-    });
+    fuzz(&base, 1, JointState::decode);
     let n = names();
-    fuzz(&base, 2, &|b| {
-        Joints7::decode(b, &n)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    });
+    fuzz(&base, 2, |b| Joints7::decode(b, &n));
 }
 
 #[test]
@@ -120,28 +119,16 @@ fn pose_and_twist_decoders_survive_any_input() {
         orientation: [1.0, 0.0, 0.0, 0.0],
     }
     .encode();
-    fuzz(&pose, 3, &|b| {
-        PoseStamped::decode(b)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    });
-    fuzz(&pose, 4, &|b| {
-        decode_pose(b).map(|_| ()).map_err(|e| e.to_string())
-    });
+    fuzz(&pose, 3, PoseStamped::decode);
+    fuzz(&pose, 4, decode_pose);
     let twist = TwistStamped {
         header: Default::default(),
         linear: [0.1, 0.0, 0.0],
         angular: [0.0, 0.0, 0.2],
     }
     .encode();
-    fuzz(&twist, 5, &|b| {
-        TwistStamped::decode(b)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    });
-    fuzz(&twist, 6, &|b| {
-        decode_twist(b).map(|_| ()).map_err(|e| e.to_string())
-    });
+    fuzz(&twist, 5, TwistStamped::decode);
+    fuzz(&twist, 6, decode_twist);
 }
 
 #[test]
@@ -157,9 +144,5 @@ fn the_reset_request_survives_any_input() {
     };
     req.encode_into(&mut w, "", &n);
     let base = w.bytes().to_vec();
-    fuzz(&base, 7, &|b| {
-        parse_reset(b, &model, &n)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
-    });
+    fuzz(&base, 7, |b| parse_reset(b, &model, &n));
 }

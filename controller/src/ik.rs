@@ -11,6 +11,7 @@
 //! [`Redundancy::Posture`] adds a nullspace step toward a preferred posture.
 
 use crate::model::{forward_kinematics, tcp_jacobian, Data, Matrix7, Model, Pose, Vector7, NJ};
+use crate::options::within;
 use crate::path::{log_so3, PosePath};
 use crate::spline::CubicSpline;
 use nalgebra::{Matrix6, Vector6};
@@ -252,24 +253,9 @@ impl JointPath {
         seed: &Vector7,
         cfg: &IkConfig,
     ) -> Result<JointPath, IkError> {
-        if cfg.samples < 2 {
-            return Err(IkError::Config(format!(
-                "samples must be at least 2, got {}",
-                cfg.samples
-            )));
-        }
-        if cfg.max_iterations > MAX_IK_ITERATIONS {
-            return Err(IkError::Config(format!(
-                "max_iterations must be at most {MAX_IK_ITERATIONS}, got {}",
-                cfg.max_iterations
-            )));
-        }
-        if cfg.samples > MAX_IK_SAMPLES {
-            return Err(IkError::Config(format!(
-                "samples must be at most {MAX_IK_SAMPLES}, got {}",
-                cfg.samples
-            )));
-        }
+        within("samples", cfg.samples, 2, MAX_IK_SAMPLES).map_err(IkError::Config)?;
+        within("max_iterations", cfg.max_iterations, 0, MAX_IK_ITERATIONS)
+            .map_err(IkError::Config)?;
         if seed.iter().any(|x| !x.is_finite()) {
             return Err(IkError::Seed(format!("not finite: {:?}", seed.as_slice())));
         }

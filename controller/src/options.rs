@@ -11,6 +11,24 @@ use crate::setup::{Overrides, Setup, SetupError};
 #[error("{0}")]
 pub struct UsageError(pub String);
 
+/// `Ok` when `min <= value <= max`; otherwise the message `<name> must be at least <min>, got <value>` (or
+/// `at most <max>`). The bound check of a count in a configuration (a grid size, a number of samples or
+/// ticks), for the configuration's own error type.
+pub fn within<T: PartialOrd + std::fmt::Display>(
+    name: &str,
+    value: T,
+    min: T,
+    max: T,
+) -> Result<(), String> {
+    if value < min {
+        Err(format!("{name} must be at least {min}, got {value}"))
+    } else if value > max {
+        Err(format!("{name} must be at most {max}, got {value}"))
+    } else {
+        Ok(())
+    }
+}
+
 /// Parses `N` comma-separated finite numbers (a vector on a command line); the error names `arg`.
 pub fn parse_numbers<const N: usize>(arg: &str, text: &str) -> Result<[f64; N], UsageError> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();

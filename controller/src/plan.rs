@@ -4,6 +4,7 @@
 use crate::ik::{IkConfig, IkError, JointPath};
 use crate::lookahead::TorqueTable;
 use crate::model::{Model, Vector7, NJ};
+use crate::options::within;
 use crate::path::{PathDescription, PathError, PosePath};
 use crate::topp::{self, Profile, Scheme, ToppError, ToppProblem};
 use serde::{Deserialize, Serialize};
@@ -110,6 +111,10 @@ pub enum PlanError {
     Topp(#[from] ToppError),
     #[error("plan configuration: {0}")]
     Config(String),
+    /// The profile does not traverse the path in a finite, positive time (a path that barely moves the
+    /// joints, or a speed bound of zero somewhere on it).
+    #[error("the time-optimal profile has no finite traversal time (T_nom = {t_nom} s): does the path move the robot?")]
+    NoFiniteTime { t_nom: f64 },
     #[error(transparent)]
     Model(#[from] crate::model::ModelError),
 }
@@ -156,18 +161,8 @@ impl Plan {
         cfg: PlanConfig,
         done: &mut dyn FnMut(PlanStage),
     ) -> Result<Plan, PlanError> {
-        if cfg.grid_intervals < 2 {
-            return Err(PlanError::Config(format!(
-                "grid_intervals must be at least 2, got {}",
-                cfg.grid_intervals
-            )));
-        }
-        if cfg.grid_intervals > MAX_GRID_INTERVALS {
-            return Err(PlanError::Config(format!(
-                "grid_intervals must be at most {MAX_GRID_INTERVALS}, got {}",
-                cfg.grid_intervals
-            )));
-        }
+        within("grid_intervals", cfg.grid_intervals, 2, MAX_GRID_INTERVALS)
+            .map_err(PlanError::Config)?;
         if !(cfg.torque_margin.is_finite() && (0.0..0.9).contains(&cfg.torque_margin)) {
             return Err(PlanError::Config(format!(
                 "torque_margin must be in [0, 0.9), got {}",
@@ -251,6 +246,10 @@ impl Plan {
         }
         done(PlanStage::Coefficients);
         let profile = topp::solve(&problem)?;
+        let t_nom = profile.t_nom();
+        if !(t_nom.is_finite() && t_nom > 0.0) {
+            return Err(PlanError::NoFiniteTime { t_nom });
+        }
         done(PlanStage::Topp);
         let sddot_scale = profile
             .u

@@ -10,10 +10,13 @@
 //! controller configuration, the path's `build`, the controller's model); `[plan]` is checked by
 //! `Plan::new`, which plans, and is only parsed here.
 
+#[path = "common/setup_seeds.rs"]
+mod setup_seeds;
 #[path = "common/text_fuzz.rs"]
 mod text_fuzz;
 
 use nalgebra::{Matrix3, Vector3};
+use setup_seeds::{paper_setup, setup_fragments, CONTROLLER_ONLY};
 use std::path::Path;
 use text_fuzz::{fuzz, Outcome, CASES};
 use tspvc_controller::config::{ConfigError, ControllerConfig};
@@ -28,21 +31,32 @@ use tspvc_controller::setup::{NoTable, Overrides, Setup, SetupError, SetupFile};
 
 // --- Checks of what a parser returns ---------------------------------------------------------------------
 
-/// A rejection of the model parsers: the file and a message, and the field for a bad value.
+/// Whether a file parser's rejection says what: the file, a message, and the field for a bad value.
+fn says_what(file: &str, field: Option<&str>, message: &str) -> bool {
+    !file.is_empty() && field.map_or(true, |f| !f.trim().is_empty()) && !message.trim().is_empty()
+}
+
+/// `e` rejected when it says what (`named`), else broken: "`kind` error that does not say what".
+fn rejection(named: bool, e: &(impl std::fmt::Display + std::fmt::Debug), kind: &str) -> Outcome {
+    if named {
+        Outcome::Rejected(e.to_string())
+    } else {
+        Outcome::Broken(format!("a {kind} error that does not say what: {e:?}"))
+    }
+}
+
+/// A rejection of the model parsers.
 fn model_error(e: &ModelError) -> Outcome {
-    match e {
-        ModelError::Parse { file, message } if !file.is_empty() && !message.trim().is_empty() => {
-            Outcome::Rejected(e.to_string())
-        }
+    let named = match e {
+        ModelError::Parse { file, message } => says_what(file, None, message),
         ModelError::Invalid {
             file,
             field,
             message,
-        } if !file.is_empty() && !field.trim().is_empty() && !message.trim().is_empty() => {
-            Outcome::Rejected(e.to_string())
-        }
-        other => Outcome::Broken(format!("a model error that does not say what: {other:?}")),
-    }
+        } => says_what(file, Some(field), message),
+        _ => false,
+    };
+    rejection(named, e, "model")
 }
 
 fn finite_vec(what: &str, v: &[f64]) -> Result<(), String> {
@@ -119,19 +133,16 @@ fn model_outcome(r: Result<Model, ModelError>) -> Outcome {
 }
 
 fn path_error(e: &PathError) -> Outcome {
-    match e {
-        PathError::Parse { file, message } if !file.is_empty() && !message.trim().is_empty() => {
-            Outcome::Rejected(e.to_string())
-        }
+    let named = match e {
+        PathError::Parse { file, message } => says_what(file, None, message),
         PathError::Invalid {
             file,
             field,
             message,
-        } if !file.is_empty() && !field.trim().is_empty() && !message.trim().is_empty() => {
-            Outcome::Rejected(e.to_string())
-        }
-        other => Outcome::Broken(format!("a path error that does not say what: {other:?}")),
-    }
+        } => says_what(file, Some(field), message),
+        _ => false,
+    };
+    rejection(named, e, "path")
 }
 
 /// An accepted path is finite with a proper rotation at every s, its derivatives included.
@@ -161,12 +172,8 @@ fn check_path(d: &PathDescription, file: &str) -> Outcome {
 }
 
 fn config_error(e: &ConfigError) -> Outcome {
-    if e.field.trim().is_empty() || e.message.trim().is_empty() {
-        return Outcome::Broken(format!(
-            "a configuration error that does not say what: {e:?}"
-        ));
-    }
-    Outcome::Rejected(e.to_string())
+    let named = !e.field.trim().is_empty() && !e.message.trim().is_empty();
+    rejection(named, e, "configuration")
 }
 
 fn setup_error(e: &SetupError) -> Outcome {
@@ -179,11 +186,7 @@ fn setup_error(e: &SetupError) -> Outcome {
         SetupError::Value(m) => !m.trim().is_empty(),
         SetupError::Usage(u) => !u.to_string().trim().is_empty(),
     };
-    if named {
-        Outcome::Rejected(e.to_string())
-    } else {
-        Outcome::Broken(format!("a setup error that does not say what: {e:?}"))
-    }
+    rejection(named, e, "setup")
 }
 
 /// A built setup: its controller configuration valid, its path built and finite, the controller's model of
@@ -395,20 +398,10 @@ const PATH_FRAGMENTS: &[&str] = &[
 /// A setup file with every table the controller FMU takes (`[model]` with a load, `[path]`, `[plan]` with
 /// `[plan.ik]`, `[controller]`), and the defaults as serialised.
 fn setup_seeds() -> Vec<String> {
-    let full = r#"# What to run: the paper's setting, every table given.
-[model]
-length_scale = 1.05
-mass_scale = 1.0
-tcp_offset = 0.1034
-payload = { mass = 0.76, com = [-0.0067919, 0.0067919, 0.0311211], inertia = { xx = 0.0017747, xy = 0.0007514, xz = -0.0000058, yy = 0.0017747, yz = 0.0000058, zz = 0.0017029 } }
-
-[path]
-type = "circle"
-center = [0.384, 0.0, 0.413]
-radius = 0.2
-u = [1.0, 0.0, 0.0]
+    let full = paper_setup(
+        "What to run: the paper's setting, every table given.",
+        r#"u = [1.0, 0.0, 0.0]
 v = [0.0, 1.0, 0.0]
-orientation = [{ axis = "x", deg = 180 }, { axis = "x", deg = 45 }]
 
 [plan]
 grid_intervals = 1000
@@ -429,23 +422,13 @@ lambda = 0.1
 lambda_min = 1e-9
 max_jump = 0.2
 redundancy = { type = "posture", q = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.78], gain = 0.5 }
-
-[controller]
-controller = 3
-pvc = true
-pvc_mode = "robust"
-k_gamma = 12.0
-alpha = 20.0
-dt = 0.001
-infeasible_policy = "prefer_lower"
+"#,
+        r#"infeasible_policy = "prefer_lower"
 feedforward = "secant"
-lookahead_ticks = 8
-observer_gain = 200.0
-identify_load = true
-torque_rate_bounds = true
 velocity_bounds = true
 velocity_margin = 0.03
-"#;
+"#,
+    );
     #[derive(serde::Serialize)]
     struct Doc {
         model: tspvc_controller::setup::ModelSection,
@@ -461,51 +444,30 @@ velocity_margin = 0.03
         controller: d.controller.clone(),
     })
     .unwrap();
-    vec![
-        full.to_owned(),
-        serialised,
-        "[controller]\ncontroller = 1\nk_gamma = 3000.0\n".to_owned(),
-    ]
+    vec![full, serialised, CONTROLLER_ONLY.to_owned()]
 }
 
-const SETUP_FRAGMENTS: &[&str] = &[
-    "[model]",
-    "[path]",
-    "[plan]",
-    "[plan.ik]",
-    "[controller]",
-    "[plant]",
-    "[plant]\nmass_scale = 1.1",
-    "[run]",
+/// This reader's fragments beside the common ones.
+const OWN_SETUP_FRAGMENTS: &[&str] = &[
     "[run]\ntime_factor = 5.0",
     "[model.payload]\nmass = 1e308",
     "file = \"arm.toml\"",
-    "file = \"\"",
     "file = \"/\"",
-    "length_scale = 1e308",
     "length_scale = 1e-308",
-    "mass_scale = 1e308",
     "mass_scale = 0.0",
-    "tcp_offset = 1e308",
     "tip_link = \"panda_link8\"",
     "tcp_frame = \"x\"",
-    "controller = 4",
     "controller = 0",
     "controller = -1",
     "controller = 256",
-    "pvc_mode = \"fast\"",
-    "dt = 0.0",
     "dt = 1.0",
     "gamma_min = 0.0",
-    "identify_load = true\nobserver_gain = 0.0",
     "lookahead_ticks = 18446744073709551615",
     "lookahead_ticks = -1",
     "grid_intervals = 0",
-    "grid_intervals = 18446744073709551615",
     "samples = 0",
     "acceleration_limits = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]",
     "acceleration_limits = \"none\"",
-    "seed = [nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
     "redundancy = { type = \"minimal_motion\" }",
     "redundancy = { type = \"other\" }",
     "scheme = \"interpolation\"",
@@ -637,7 +599,7 @@ fn the_setup_file_parser_survives_any_input() {
     fuzz(
         "setup",
         &setup_seeds(),
-        SETUP_FRAGMENTS,
+        &setup_fragments(OWN_SETUP_FRAGMENTS),
         CASES,
         31,
         &|text| {
@@ -1021,4 +983,37 @@ fn regression_a_huge_plan_size_is_refused_not_a_panic() {
         ..PlanConfig::default()
     };
     assert!(Plan::new(m, paper::circle(), cfg).is_err());
+}
+
+/// The FMU's config fuzz target found a circle of radius 1e-320 (subnormal, so positive): it planned, with
+/// T_nom = inf. A circle below the shortest path length is refused as a path now, naming the radius, and a
+/// profile without a finite time is a named error of the planner.
+#[test]
+fn regression_a_circle_that_does_not_move_is_refused() {
+    use tspvc_controller::path::MIN_LENGTH;
+    use tspvc_controller::plan::Plan;
+    for radius in [1e-320, 0.5 * MIN_LENGTH] {
+        let text = format!(
+            "[path]\ntype = \"circle\"\ncenter = [0.384, 0.0, 0.413]\nradius = {radius:e}\n\
+             orientation = [{{ axis = \"x\", deg = 180 }}]\n"
+        );
+        let e = path_of(&text).unwrap_err();
+        assert!(
+            e.contains("radius") && e.contains("must be at least"),
+            "{e}"
+        );
+    }
+    let text = format!(
+        "[path]\ntype = \"circle\"\ncenter = [0.384, 0.0, 0.413]\nradius = {MIN_LENGTH:e}\n\
+         orientation = [{{ axis = \"x\", deg = 180 }}]\n"
+    );
+    assert!(path_of(&text).is_ok());
+    // At the shortest radius the circle plans, in a finite time of a fraction of a millisecond.
+    let d = PathDescription::from_toml_str(&text, "tiny.toml").unwrap();
+    let cfg = tspvc_controller::plan::PlanConfig {
+        grid_intervals: 100,
+        ..Default::default()
+    };
+    let t_nom = Plan::new(Model::panda(), d, cfg).unwrap().t_nom();
+    assert!(t_nom.is_finite() && t_nom > 0.0 && t_nom < 1e-3, "{t_nom}");
 }

@@ -107,7 +107,7 @@ fn bad_path_descriptions_are_clear_errors() {
         Err(e) => e.to_string(),
         Ok(d) => d.build("p.toml").expect_err("must fail").to_string(),
     };
-    assert!(err("[path]\ntype = \"circle\"\nradius = -1").contains("radius: must be positive"));
+    assert!(err("[path]\ntype = \"circle\"\nradius = -1").contains("radius: must be at least"));
     assert!(err("[path]\ntype = \"circle\"\nu = [1,0,0]\nv = [1,1,0]").contains("orthogonal"));
     assert!(err("[path]\ntype = \"spiral\"").contains("spiral"));
     assert!(

@@ -14,11 +14,14 @@
 //! Every case is accepted or refused with a named error, never a panic (bounded: a few seconds per target in
 //! release).
 
+#[path = "../../controller/tests/common/setup_seeds.rs"]
+mod setup_seeds;
 #[path = "../../controller/tests/common/text_fuzz.rs"]
 mod text_fuzz;
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use setup_seeds::{paper_setup, setup_fragments, CONTROLLER_ONLY};
 use std::cell::{Cell, RefCell};
 use std::path::{Path, PathBuf};
 use text_fuzz::{fuzz, guarded, Outcome, CASES};
@@ -247,20 +250,9 @@ fn the_config_string_survives_any_input() {
 /// Setup files as the FMU takes them (no `[plant]`, no `[run]`): every table, a model file of the resources
 /// folder, a line path, the defaults.
 fn setup_seeds() -> Vec<String> {
-    let full = r#"# The controller FMU's setup: the paper's setting, every table given.
-[model]
-length_scale = 1.05
-mass_scale = 1.0
-tcp_offset = 0.1034
-payload = { mass = 0.76, com = [-0.0067919, 0.0067919, 0.0311211], inertia = { xx = 0.0017747, xy = 0.0007514, xz = -0.0000058, yy = 0.0017747, yz = 0.0000058, zz = 0.0017029 } }
-
-[path]
-type = "circle"
-center = [0.384, 0.0, 0.413]
-radius = 0.2
-orientation = [{ axis = "x", deg = 180 }, { axis = "x", deg = 45 }]
-
-[plan]
+    let full = paper_setup(
+        "The controller FMU's setup: the paper's setting, every table given.",
+        r#"[plan]
 grid_intervals = 400
 scheme = "Collocation"
 acceleration_limits = "model"
@@ -270,19 +262,9 @@ torque_margin = 0.05
 samples = 101
 max_iterations = 200
 redundancy = { type = "posture", q = [0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.78], gain = 0.5 }
-
-[controller]
-controller = 3
-pvc = true
-pvc_mode = "robust"
-k_gamma = 12.0
-alpha = 20.0
-dt = 0.001
-lookahead_ticks = 8
-observer_gain = 200.0
-identify_load = true
-torque_rate_bounds = true
-"#;
+"#,
+        "",
+    );
     let line = r#"[model]
 length_scale = 1.0
 [path]
@@ -300,44 +282,23 @@ samples = 51
 controller = 2
 pvc_mode = "paper"
 "#;
-    vec![
-        full.to_owned(),
-        line.to_owned(),
-        "[controller]\ncontroller = 1\nk_gamma = 3000.0\n".to_owned(),
-    ]
+    vec![full, line.to_owned(), CONTROLLER_ONLY.to_owned()]
 }
 
-const SETUP_FRAGMENTS: &[&str] = &[
-    "[model]",
-    "[path]",
-    "[plan]",
-    "[plan.ik]",
-    "[controller]",
-    "[plant]",
-    "[plant]\nmass_scale = 1.1",
-    "[run]",
+/// This reader's fragments beside the common ones: model files the resources hold or not, plan sizes.
+const OWN_SETUP_FRAGMENTS: &[&str] = &[
     "[run]\ntail_ticks = 5",
     "file = \"panda.toml\"",
     "file = \"missing.toml\"",
     "file = \"sub\"",
     "file = \"setup.toml\"",
-    "file = \"\"",
     "tip_link = \"flange\"",
-    "length_scale = 1e308",
-    "mass_scale = 1e308",
-    "tcp_offset = 1e308",
     "radius = 1e308",
     "center = [nan, 0.0, 0.0]",
-    "controller = 4",
-    "pvc_mode = \"fast\"",
-    "dt = 0.0",
-    "identify_load = true\nobserver_gain = 0.0",
     "lookahead_ticks = 1001",
     "grid_intervals = 1",
-    "grid_intervals = 18446744073709551615",
     "samples = 18446744073709551615",
     "max_iterations = 0",
-    "seed = [nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
     "seed = [9.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
     "acceleration_limits = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0]",
     "sdot_start = -1.0",
@@ -371,7 +332,7 @@ fn the_config_file_survives_any_input() {
     let report = fuzz(
         "config file",
         &setup_seeds(),
-        SETUP_FRAGMENTS,
+        &setup_fragments(OWN_SETUP_FRAGMENTS),
         CASES,
         62,
         &|text| {

@@ -10,6 +10,7 @@ use tspvc_controller::controller::{
 };
 use tspvc_controller::geometry::angle_between;
 use tspvc_controller::model::{Limits, Model, Vector7, NJ};
+use tspvc_controller::options::within;
 use tspvc_controller::plan::Plan;
 
 /// One tick as recorded: the controller's measurement, command and diagnostics, and the plant's truth.
@@ -166,13 +167,7 @@ impl RunLimits {
                 self.time_factor
             )));
         }
-        if self.tail_ticks > MAX_TAIL_TICKS {
-            return Err(RunError::Limits(format!(
-                "tail_ticks must be at most {MAX_TAIL_TICKS}, got {}",
-                self.tail_ticks
-            )));
-        }
-        Ok(())
+        within("tail_ticks", self.tail_ticks, 0, MAX_TAIL_TICKS).map_err(RunError::Limits)
     }
 }
 

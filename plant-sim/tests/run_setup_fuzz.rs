@@ -5,9 +5,12 @@
 //! 100,000 seeded cases (`controller/tests/common/text_fuzz.rs`), each accepted or refused with a named error,
 //! never a panic (bounded: a few seconds in release). Nothing here plans.
 
+#[path = "../../controller/tests/common/setup_seeds.rs"]
+mod setup_seeds;
 #[path = "../../controller/tests/common/text_fuzz.rs"]
 mod text_fuzz;
 
+use setup_seeds::{paper_setup, setup_fragments, HAND};
 use std::path::Path;
 use text_fuzz::{fuzz, Outcome, CASES};
 use tspvc_controller::model::{gravity, Data, Model};
@@ -100,27 +103,11 @@ fn check(s: &RunSetup, panda: &Model) -> Outcome {
 }
 
 fn seeds() -> Vec<String> {
-    let full = r#"# tspvc run --config: every table.
-[model]
-length_scale = 1.05
-mass_scale = 1.0
-tcp_offset = 0.1034
-
-[path]
-type = "circle"
-center = [0.384, 0.0, 0.413]
-radius = 0.2
-orientation = [{ axis = "x", deg = 180 }, { axis = "x", deg = 45 }]
-
-[plan]
-grid_intervals = 1000
-torque_margin = 0.0
-
-[controller]
-controller = 3
-k_gamma = 12.0
-torque_rate_bounds = true
-
+    let full = paper_setup(
+        "tspvc run --config: every table.",
+        "[plan]\ngrid_intervals = 1000\ntorque_margin = 0.0\n",
+        &format!(
+            "
 [plant]
 mass_scale = 1.1
 length_scale = 1.0
@@ -133,38 +120,34 @@ safety_stop = true
 dq_noise_std = 0.01
 noise_seed = 7
 tcp_offset = 0.11
-payload = { mass = 0.76, com = [-0.0067919, 0.0067919, 0.0311211], inertia = { xx = 0.0017747, xy = 0.0007514, xz = -0.0000058, yy = 0.0017747, yz = 0.0000058, zz = 0.0017029 } }
-
+{HAND}
 [run]
 time_factor = 5.0
 tail_ticks = 100
 stop_on_violation = false
-"#;
+"
+        ),
+    );
     // The plant's and the run's keys one by one, as a tool's flags would set them.
     let short = "[plant]\nmass_scale = 1.0\nsubsteps = 1\nsaturate_torque = false\n\
                  [run]\ntime_factor = 2.0\ntail_ticks = 0\nstop_on_violation = true\n";
-    vec![full.to_owned(), short.to_owned()]
+    vec![full, short.to_owned()]
 }
 
-const FRAGMENTS: &[&str] = &[
-    "[plant]",
-    "[run]",
-    "[model]",
-    "[controller]",
+/// This reader's fragments beside the common ones: the plant's and the run's keys.
+const OWN_FRAGMENTS: &[&str] = &[
     "[plant.payload]\nmass = 1.0",
     "dt = 0.0",
     "dt = 1e308",
     "dt = 5e-324",
     "substeps = 0",
     "substeps = 18446744073709551615",
-    "mass_scale = 1e308",
     "length_scale = 1e-308",
     "dq_noise_std = -1.0",
     "dq_noise_std = 1e308",
     "substeps = 1000000",
     "noise_seed = 0",
     "noise_seed = -1",
-    "tcp_offset = 1e308",
     "payload = { mass = -1.0 }",
     "payload = { mass = 1.0, inertia = { xx = 1.0, xy = 0.0, xz = 0.0, yy = 0.0, yz = 0.0, zz = 0.0 } }",
     "time_factor = -1.0",
@@ -178,16 +161,24 @@ const FRAGMENTS: &[&str] = &[
 fn the_run_setup_file_survives_any_input() {
     let panda = Model::panda();
     let base = Path::new("/nonexistent/tspvc-fuzz");
-    fuzz("run setup", &seeds(), FRAGMENTS, CASES, 71, &|text| {
-        let file = match SetupFile::parse::<PlantConfig, RunLimits>(text, "fuzz.toml", Some(base)) {
-            Ok(f) => f,
-            Err(e) => return setup_error(&e),
-        };
-        match RunSetup::build(Some(&file), &Overrides::new()) {
-            Ok(s) => check(&s, &panda),
-            Err(e) => setup_error(&e),
-        }
-    });
+    fuzz(
+        "run setup",
+        &seeds(),
+        &setup_fragments(OWN_FRAGMENTS),
+        CASES,
+        71,
+        &|text| {
+            let file =
+                match SetupFile::parse::<PlantConfig, RunLimits>(text, "fuzz.toml", Some(base)) {
+                    Ok(f) => f,
+                    Err(e) => return setup_error(&e),
+                };
+            match RunSetup::build(Some(&file), &Overrides::new()) {
+                Ok(s) => check(&s, &panda),
+                Err(e) => setup_error(&e),
+            }
+        },
+    );
 }
 
 /// Regression cases of what the fuzz target found: values that passed and then hung a run or gave an

@@ -221,6 +221,10 @@ impl Default for PathDescription {
 /// reach, and small enough that the path's derivatives stay finite (a radius of 1e308 m has an infinite p').
 pub const MAX_COORDINATE: f64 = 1e6;
 
+/// The shortest length (m) a path may move the TCP by: a line shorter (without a rotation) or a circle of a
+/// smaller radius is refused, as a path that stands still (its time-optimal profile has no finite time).
+pub const MIN_LENGTH: f64 = 1e-9;
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PathFile {
@@ -265,10 +269,13 @@ impl PathDescription {
                 orientation,
             } => {
                 let c = finite3("center", center)?;
-                if !(radius.is_finite() && *radius > 0.0 && *radius <= MAX_COORDINATE) {
+                if !(radius.is_finite() && (MIN_LENGTH..=MAX_COORDINATE).contains(radius)) {
                     return Err(bad(
                         "radius",
-                        format!("must be positive and at most {MAX_COORDINATE:e} m, got {radius}"),
+                        format!(
+                            "must be at least {MIN_LENGTH:e} m and at most {MAX_COORDINATE:e} m, \
+                             got {radius}"
+                        ),
                     ));
                 }
                 let u = finite3("u", u)?;
@@ -309,7 +316,7 @@ impl PathDescription {
                         .map_err(|e| bad("orientation_to", e.to_string()))?,
                     None => r0,
                 };
-                if (b - a).norm() < 1e-9 && log_so3(&(r1 * r0.transpose())).norm() < 1e-9 {
+                if (b - a).norm() < MIN_LENGTH && log_so3(&(r1 * r0.transpose())).norm() < 1e-9 {
                     return Err(bad("to", "the line has zero length and no rotation".into()));
                 }
                 Ok(Box::new(Line {

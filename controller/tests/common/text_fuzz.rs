@@ -1,11 +1,11 @@
-//! The mutation engine of the text-file fuzz targets (`controller/tests/parsers_fuzz.rs`,
-//! `plant-sim/tests/run_setup_fuzz.rs`, `fmu/tests/config_fuzz.rs`, which include this file): a seeded loop
-//! over mutations of valid TOML texts (bytes flipped, deleted or inserted, lines duplicated, removed or
-//! swapped, numbers replaced with NaN, ±inf, 1e308, -0, huge integers or values of another type, keys removed
-//! or renamed, fragments of the file's own schema inserted) and random texts. Each case runs under
-//! `catch_unwind`: a panic, an accepted text whose result breaks the target's invariants, or a rejection
-//! whose message says nothing fails the target, naming the input (all such cases are gathered first, the
-//! first few of each kind shown).
+//! The mutation engine of the text fuzz targets (`controller/tests/parsers_fuzz.rs`,
+//! `plant-sim/tests/run_setup_fuzz.rs`, `fmu/tests/config_fuzz.rs` on TOML, `bridge/tests/diagnostics_fuzz.rs`
+//! on JSON; each includes this file): a seeded loop over mutations of valid texts (bytes flipped, deleted or
+//! inserted, lines or members duplicated, removed or swapped, numbers replaced with NaN, ±inf, 1e308, -0,
+//! huge integers or values of another type, keys removed or renamed, values swapped, fragments of the
+//! target's own schema inserted) and random input. Each case runs under `catch_unwind`: a panic, an accepted
+//! text whose result breaks the target's invariants, or a rejection whose message says nothing fails the
+//! target, naming the input (all such cases are gathered first, the first few of each kind shown).
 
 #![allow(dead_code)]
 
@@ -179,99 +179,199 @@ pub fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     })
 }
 
-/// The byte ranges of the number tokens of `t` (outside strings and comments, roughly: a token that starts
-/// with a digit, or a sign followed by a digit, and is not part of a word).
-fn numbers(t: &[u8]) -> Vec<(usize, usize)> {
-    let mut out = Vec::new();
-    let mut i = 0;
-    let mut in_comment = false;
-    let mut in_string = false;
-    while i < t.len() {
-        let c = t[i];
-        if in_comment {
-            in_comment = c != b'\n';
-            i += 1;
-            continue;
-        }
-        if in_string {
-            in_string = c != b'"' && c != b'\n';
-            i += 1;
-            continue;
-        }
-        match c {
-            b'#' => in_comment = true,
-            b'"' => in_string = true,
-            _ => {}
-        }
-        let starts = c.is_ascii_digit()
-            || ((c == b'-' || c == b'+') && t.get(i + 1).is_some_and(u8::is_ascii_digit));
-        let after_word = i > 0 && (t[i - 1].is_ascii_alphanumeric() || t[i - 1] == b'_');
-        if starts && !after_word {
-            let s = i;
-            i += 1;
-            while i < t.len()
-                && (t[i].is_ascii_alphanumeric() || matches!(t[i], b'.' | b'_' | b'+' | b'-'))
-            {
-                i += 1;
-            }
-            out.push((s, i));
-            continue;
-        }
-        i += 1;
-    }
-    out
+/// The language of a target's texts: what its tokenizers take as a number and as a `key = value` member,
+/// which numbers replace a number, and how a fragment and random input are inserted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Syntax {
+    /// TOML files: mutated as text, parsed in their lossy UTF-8 form (what `read_to_string` lets through).
+    Toml,
+    /// JSON messages: mutated as bytes, random bytes included (a payload is not checked for UTF-8 first).
+    Json,
 }
 
-/// The byte ranges of the `key = value` entries of `t` (top-level lines and entries of inline tables), each
-/// from the key's first byte to the end of its value (a following `, ` included).
-fn entries(t: &[u8]) -> Vec<(usize, usize, usize)> {
-    // (start of the key, end of the key, end of the entry)
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i + 2 < t.len() {
-        if i >= 2 && t[i] == b'=' && t[i - 1] == b' ' {
-            // The key: the word before " =".
-            let mut ks = i - 1;
-            while ks > 0 && t[ks - 1] == b' ' {
-                ks -= 1;
-            }
-            let ke = ks;
-            while ks > 0 && (t[ks - 1].is_ascii_alphanumeric() || t[ks - 1] == b'_') {
-                ks -= 1;
-            }
-            if ks < ke {
-                // The value: up to a comma, a closing brace or a newline at depth 0.
-                let mut depth = 0i32;
-                let mut j = i + 1;
-                let mut in_string = false;
-                while j < t.len() {
-                    let c = t[j];
-                    if in_string {
-                        in_string = c != b'"';
-                    } else {
-                        match c {
-                            b'"' => in_string = true,
-                            b'[' | b'{' => depth += 1,
-                            b']' | b'}' if depth > 0 => depth -= 1,
-                            b',' | b'}' | b'\n' | b'#' if depth == 0 => break,
-                            _ => {}
-                        }
-                    }
-                    j += 1;
-                }
-                if j < t.len() && t[j] == b',' {
-                    j += 1;
-                    while j < t.len() && t[j] == b' ' {
-                        j += 1;
-                    }
-                }
-                out.push((ks, ke, j));
-            }
-        }
-        i += 1;
-    }
-    out
+/// A member of a text: the key's bytes (with JSON's colon), the value's, and the end of the member (a
+/// following separator included).
+#[derive(Clone, Copy, Debug)]
+struct Member {
+    key: (usize, usize),
+    value: (usize, usize),
+    end: usize,
 }
+
+impl Syntax {
+    fn numbers(self) -> &'static [&'static str] {
+        match self {
+            Syntax::Toml => NUMBERS,
+            Syntax::Json => JSON_NUMBERS,
+        }
+    }
+
+    /// The byte ranges of the number tokens of `t` (outside strings and comments, roughly: a token that
+    /// starts with a digit, or a minus (TOML: a sign) followed by a digit, and is not part of a word).
+    fn number_tokens(self, t: &[u8]) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        let mut i = 0;
+        while i < t.len() {
+            let c = t[i];
+            match (self, c) {
+                (_, b'"') => {
+                    i = string_end(self, t, i);
+                    continue;
+                }
+                (Syntax::Toml, b'#') => {
+                    i = t[i..]
+                        .iter()
+                        .position(|&c| c == b'\n')
+                        .map_or(t.len(), |p| i + p);
+                    continue;
+                }
+                _ => {}
+            }
+            let signs: &[u8] = if self == Syntax::Toml { b"-+" } else { b"-" };
+            let starts = c.is_ascii_digit()
+                || (signs.contains(&c) && t.get(i + 1).is_some_and(u8::is_ascii_digit));
+            let after_word = i > 0 && (t[i - 1].is_ascii_alphanumeric() || t[i - 1] == b'_');
+            if starts && !after_word {
+                let s = i;
+                i += 1;
+                while i < t.len()
+                    && (t[i].is_ascii_alphanumeric() || matches!(t[i], b'.' | b'_' | b'+' | b'-'))
+                {
+                    i += 1;
+                }
+                out.push((s, i));
+                continue;
+            }
+            i += 1;
+        }
+        out
+    }
+
+    /// The members of `t`: TOML's `key = value` entries (top-level lines and entries of inline tables),
+    /// JSON's `"key":value` members at any depth.
+    fn members(self, t: &[u8]) -> Vec<Member> {
+        let mut out = Vec::new();
+        for i in 0..t.len() {
+            let key = match self {
+                Syntax::Toml => toml_key(t, i),
+                Syntax::Json => json_key(t, i),
+            };
+            let Some((ks, ke, vs)) = key else { continue };
+            // The value: up to a separator or a closing bracket at depth 0.
+            let (mut j, mut depth) = (vs, 0i32);
+            while j < t.len() {
+                let c = t[j];
+                match c {
+                    b'"' => {
+                        j = string_end(self, t, j);
+                        continue;
+                    }
+                    b'[' | b'{' => depth += 1,
+                    b']' | b'}' if depth > 0 => depth -= 1,
+                    b',' | b']' | b'}' if depth == 0 => break,
+                    b'\n' | b'#' if depth == 0 && self == Syntax::Toml => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            let mut end = j;
+            if end < t.len() && t[end] == b',' {
+                end += 1;
+                while self == Syntax::Toml && end < t.len() && t[end] == b' ' {
+                    end += 1;
+                }
+            }
+            out.push(Member {
+                key: (ks, ke),
+                value: (vs, j),
+                end,
+            });
+        }
+        out
+    }
+}
+
+/// The index after the string that opens at `t[i]` (a TOML basic string ends at its line's end too).
+fn string_end(syntax: Syntax, t: &[u8], i: usize) -> usize {
+    let mut j = i + 1;
+    while j < t.len() {
+        match t[j] {
+            b'\\' if syntax == Syntax::Json => j += 1,
+            b'"' => return j + 1,
+            b'\n' if syntax == Syntax::Toml => return j,
+            _ => {}
+        }
+        j += 1;
+    }
+    t.len()
+}
+
+/// At `t[i] == '='` after a space: the key (the word before " =") and where its value starts.
+fn toml_key(t: &[u8], i: usize) -> Option<(usize, usize, usize)> {
+    if !(i >= 2 && i + 2 < t.len() && t[i] == b'=' && t[i - 1] == b' ') {
+        return None;
+    }
+    let mut ks = i - 1;
+    while ks > 0 && t[ks - 1] == b' ' {
+        ks -= 1;
+    }
+    let ke = ks;
+    while ks > 0 && (t[ks - 1].is_ascii_alphanumeric() || t[ks - 1] == b'_') {
+        ks -= 1;
+    }
+    // The value's range starts after the `=`: renaming keeps " = ", a value swap swaps what follows it.
+    (ks < ke).then_some((ks, ke, i + 1))
+}
+
+/// At a `"` that opens a member (after `{`, `,` or white space) and is followed by `:`: the key with its
+/// colon, and where the value starts.
+fn json_key(t: &[u8], i: usize) -> Option<(usize, usize, usize)> {
+    if t[i] != b'"' || (i > 0 && !matches!(t[i - 1], b'{' | b',' | b' ' | b'\n')) {
+        return None;
+    }
+    let close = i + 1 + t[i + 1..].iter().position(|&c| c == b'"')?;
+    let colon = close + 1 + t[close + 1..].iter().take_while(|&&c| c == b' ').count();
+    (colon < t.len() && t[colon] == b':').then_some((i, colon + 1, colon + 1))
+}
+
+/// Values a number of a JSON message is replaced with: beyond f64, i64 and u32, negative for an unsigned
+/// field, fractions for the integers, the non-JSON spellings of non-finite floats, other types.
+const JSON_NUMBERS: &[&str] = &[
+    "1e400",
+    "-1e400",
+    "1e-400",
+    "1.7976931348623157e308",
+    "5e-324",
+    "-0",
+    "-0.0",
+    "0",
+    "4294967295",
+    "4294967296",
+    "-1",
+    "9223372036854775807",
+    "9223372036854775808",
+    "-9223372036854775809",
+    "18446744073709551616",
+    "1.5",
+    "1e3",
+    "NaN",
+    "Infinity",
+    "-Infinity",
+    "nan",
+    "inf",
+    "0x10",
+    "01",
+    "+1",
+    ".5",
+    "1.",
+    "null",
+    "true",
+    "\"1.0\"",
+    "[]",
+    "{}",
+    "[1,2]",
+    "\"\"",
+];
 
 /// The byte ranges of the lines of `t` (each with its newline).
 fn lines(t: &[u8]) -> Vec<(usize, usize)> {
@@ -293,14 +393,19 @@ fn pick<T: Copy>(v: &[T], rng: &mut StdRng) -> Option<T> {
     (!v.is_empty()).then(|| v[rng.random_range(0..v.len())])
 }
 
-fn random_text(rng: &mut StdRng, n: usize) -> String {
-    (0..n)
-        .map(|_| CHARS[rng.random_range(0..CHARS.len())])
-        .collect()
+/// Random input: TOML's syntax characters (as UTF-8), or any bytes for JSON.
+fn random_input(syntax: Syntax, rng: &mut StdRng, n: usize) -> Vec<u8> {
+    match syntax {
+        Syntax::Toml => (0..n)
+            .map(|_| CHARS[rng.random_range(0..CHARS.len())])
+            .collect::<String>()
+            .into_bytes(),
+        Syntax::Json => (0..n).map(|_| rng.random()).collect(),
+    }
 }
 
-/// One mutation of `b` in place; `fragments` are lines of the target's schema to insert.
-fn mutate_once(b: &mut Vec<u8>, rng: &mut StdRng, fragments: &[&str]) {
+/// One mutation of `b` in place; `fragments` are pieces of the target's schema to insert.
+fn mutate_once(syntax: Syntax, b: &mut Vec<u8>, rng: &mut StdRng, fragments: &[&str]) {
     let len = b.len();
     match rng.random_range(0..16) {
         0 => {
@@ -317,6 +422,17 @@ fn mutate_once(b: &mut Vec<u8>, rng: &mut StdRng, fragments: &[&str]) {
             let i = rng.random_range(0..=len);
             let n = rng.random_range(0..24).min(len - i);
             b.drain(i..i + n);
+        }
+        2 if syntax == Syntax::Json => {
+            // A member duplicated (serde's "duplicate field"), or put inside another object.
+            let ms = syntax.members(b);
+            if let (Some(m), Some(at)) = (pick(&ms, rng), pick(&ms, rng)) {
+                let mut text = b[m.key.0..m.end].to_vec();
+                if !text.ends_with(b",") {
+                    text.push(b',');
+                }
+                b.splice(at.key.0..at.key.0, text);
+            }
         }
         2 => {
             // A line duplicated, in place or elsewhere.
@@ -335,25 +451,26 @@ fn mutate_once(b: &mut Vec<u8>, rng: &mut StdRng, fragments: &[&str]) {
         }
         4..=6 => {
             // Numbers replaced.
+            let values = syntax.numbers();
             for _ in 0..rng.random_range(1..4) {
-                if let Some((s, e)) = pick(&numbers(b), rng) {
-                    let v = NUMBERS[rng.random_range(0..NUMBERS.len())];
+                if let Some((s, e)) = pick(&syntax.number_tokens(b), rng) {
+                    let v = values[rng.random_range(0..values.len())];
                     b.splice(s..e, v.bytes());
                 }
             }
         }
         7..=8 => {
             // A key removed (with its value).
-            if let Some((s, _, e)) = pick(&entries(b), rng) {
-                b.drain(s..e);
+            if let Some(m) = pick(&syntax.members(b), rng) {
+                b.drain(m.key.0..m.end);
             }
         }
         9 => {
             // A key renamed as another key of the text (a duplicate, or a key of another table).
-            let es = entries(b);
-            if let (Some((s, e, _)), Some((s2, e2, _))) = (pick(&es, rng), pick(&es, rng)) {
-                let name = b[s2..e2].to_vec();
-                b.splice(s..e, name);
+            let ms = syntax.members(b);
+            if let (Some(m), Some(other)) = (pick(&ms, rng), pick(&ms, rng)) {
+                let name = b[other.key.0..other.key.1].to_vec();
+                b.splice(m.key.0..m.key.1, name);
             }
         }
         10 => {
@@ -374,54 +491,75 @@ fn mutate_once(b: &mut Vec<u8>, rng: &mut StdRng, fragments: &[&str]) {
             b.truncate(n);
         }
         12..=13 => {
-            // A fragment of the schema (or a generic one) inserted as a line.
-            let all = fragments.len() + GENERIC_FRAGMENTS.len();
-            let k = rng.random_range(0..all.max(1));
-            let f = if k < fragments.len() {
-                fragments[k]
+            // A fragment of the schema (or, for TOML, a generic one) inserted: TOML as a line, JSON mostly
+            // as a member of the outermost object.
+            let generic = if syntax == Syntax::Toml {
+                GENERIC_FRAGMENTS
             } else {
-                GENERIC_FRAGMENTS[(k - fragments.len()) % GENERIC_FRAGMENTS.len()]
+                &[]
             };
-            let ls = lines(b);
-            let at = pick(&ls, rng).map_or(0, |(s, _)| s);
+            let all = fragments.len() + generic.len();
+            let k = rng.random_range(0..all.max(1));
+            let f = match fragments.get(k) {
+                Some(f) => *f,
+                None if generic.is_empty() => return,
+                None => generic[(k - fragments.len()) % generic.len()],
+            };
             let mut ins = f.as_bytes().to_vec();
-            ins.push(b'\n');
+            let at = match syntax {
+                Syntax::Toml => {
+                    ins.push(b'\n');
+                    pick(&lines(b), rng).map_or(0, |(s, _)| s)
+                }
+                Syntax::Json if rng.random_bool(0.7) => {
+                    b.iter().position(|&c| c == b'{').map_or(0, |p| p + 1)
+                }
+                Syntax::Json => rng.random_range(0..=len),
+            };
             b.splice(at..at, ins);
         }
         14 => {
-            // Random characters inserted.
+            // Random input inserted.
             let i = rng.random_range(0..=len);
             let n = rng.random_range(1..12);
-            b.splice(i..i, random_text(rng, n).into_bytes());
+            b.splice(i..i, random_input(syntax, rng, n));
         }
         _ => {
-            // A value's text replaced by another value of the text.
-            let es = entries(b);
-            if let (Some((_, ke, e)), Some((_, ke2, e2))) = (pick(&es, rng), pick(&es, rng)) {
-                let v = b[ke2..e2].to_vec();
-                b.splice(ke..e, v);
+            // A value replaced by another value of the text.
+            let ms = syntax.members(b);
+            if let (Some(m), Some(other)) = (pick(&ms, rng), pick(&ms, rng)) {
+                let v = b[other.value.0..other.value.1].to_vec();
+                b.splice(m.value.0..m.value.1, v);
             }
         }
     }
 }
 
-/// A mutation of `base` (one to several mutations stacked), or now and then a random text.
-pub fn mutate(base: &str, rng: &mut StdRng, fragments: &[&str]) -> String {
+/// A mutation of `base` (one to several mutations stacked), or now and then random input.
+pub fn mutate_bytes(syntax: Syntax, base: &[u8], rng: &mut StdRng, fragments: &[&str]) -> Vec<u8> {
     if rng.random_range(0..40) == 0 {
         let n = rng.random_range(0..200);
-        return random_text(rng, n);
+        return random_input(syntax, rng, n);
     }
-    let mut b = base.as_bytes().to_vec();
+    let mut b = base.to_vec();
     let n = match rng.random_range(0..10) {
         0..=5 => 1,
         6..=8 => 2,
         _ => rng.random_range(3..8),
     };
     for _ in 0..n {
-        mutate_once(&mut b, rng, fragments);
+        mutate_once(syntax, &mut b, rng, fragments);
     }
-    // A file that is not UTF-8 is refused by the reader (`read_to_string`) before any parser sees it; what
-    // the parser can see is its lossy form.
+    b
+}
+
+/// A mutation of the TOML text `base`, in the lossy UTF-8 form a parser sees: a file that is not UTF-8 is
+/// refused by the reader (`read_to_string`) before any parser sees it.
+pub fn mutate(base: &str, rng: &mut StdRng, fragments: &[&str]) -> String {
+    lossy(mutate_bytes(Syntax::Toml, base.as_bytes(), rng, fragments))
+}
+
+fn lossy(b: Vec<u8>) -> String {
     match String::from_utf8(b) {
         Ok(s) => s,
         Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
@@ -458,14 +596,40 @@ pub fn fuzz(
     seed: u64,
     run: &dyn Fn(&str) -> Outcome,
 ) -> Report {
+    let seeds: Vec<Vec<u8>> = seeds.iter().map(|s| s.clone().into_bytes()).collect();
+    let run_lossy = |b: &[u8]| run(&String::from_utf8_lossy(b));
+    fuzz_in(
+        Syntax::Toml,
+        name,
+        &seeds,
+        fragments,
+        cases,
+        seed,
+        &run_lossy,
+    )
+}
+
+/// [`fuzz`] for any syntax, on bytes.
+pub fn fuzz_in(
+    syntax: Syntax,
+    name: &str,
+    seeds: &[Vec<u8>],
+    fragments: &[&str],
+    cases: usize,
+    seed: u64,
+    run: &dyn Fn(&[u8]) -> Outcome,
+) -> Report {
     for (k, s) in seeds.iter().enumerate() {
         match guarded(|| run(s)) {
             Ok(Outcome::Accepted) => {}
-            other => panic!("{name}: seed {k} is not accepted: {other:?}\n{s}"),
+            other => panic!(
+                "{name}: seed {k} is not accepted: {other:?}\n{}",
+                String::from_utf8_lossy(s)
+            ),
         }
     }
     let mut rng = StdRng::seed_from_u64(seed);
-    let mut failures: Vec<(usize, String, String)> = Vec::new();
+    let mut failures: Vec<(usize, String, Vec<u8>)> = Vec::new();
     let mut failure_count = 0usize;
     let mut report = Report {
         cases,
@@ -477,7 +641,7 @@ pub fn fuzz(
     let start = Instant::now();
     for case in 0..cases {
         let base = &seeds[case % seeds.len()];
-        let input = mutate(base, &mut rng, fragments);
+        let input = mutate_bytes(syntax, base, &mut rng, fragments);
         let what = match guarded(|| run(&input)) {
             Ok(Outcome::Accepted) => {
                 report.accepted += 1;
@@ -519,7 +683,8 @@ pub fn fuzz(
             format!("{name}: {failure_count} of {cases} cases failed; the first of each kind:\n");
         for (case, what, input) in &failures {
             msg.push_str(&format!(
-                "\n--- case {case} (seed {seed}): {what}\n--- input:\n{input:?}\n"
+                "\n--- case {case} (seed {seed}): {what}\n--- input:\n{:?}\n",
+                String::from_utf8_lossy(input)
             ));
         }
         panic!("{msg}");
