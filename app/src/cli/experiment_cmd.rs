@@ -31,11 +31,7 @@ pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
     let job = a.job.job()?;
     let d = ExperimentOptions::default();
     let dq_noise = a.dq_noise.unwrap_or(d.dq_noise);
-    if !(dq_noise.is_finite() && dq_noise >= 0.0) {
-        return Err(super::usage(format!(
-            "--dq-noise: must be a finite non-negative number, got {dq_noise}"
-        )));
-    }
+    super::check_non_negative("--dq-noise", dq_noise)?;
     let opts = ExperimentOptions {
         job,
         k_gamma: a.k_gamma,
@@ -44,21 +40,17 @@ pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
         record: true,
     };
     let mut result = run_experiment(&opts)?;
-    if !a.no_files {
-        if !a.job.quiet {
-            eprintln!("writing MCAP files and figures to {} ...", a.out.display());
-        }
-        let t0 = std::time::Instant::now();
-        write_files(&mut result, &a.out, job.threads)?;
-        result.json.timings.files = t0.elapsed().as_secs_f64();
-        result.json.timings.total += result.json.timings.files;
-    }
+    let files = super::write_files_timed(
+        a.no_files,
+        a.job.quiet,
+        "MCAP files and figures",
+        &a.out,
+        || Ok(write_files(&mut result, &a.out, job.threads)?),
+    )?;
+    result.json.timings.files = files;
+    result.json.timings.total += files;
     write_reports(&result.json, &a.out)?;
     print!("{}", crate::experiment::terminal(&result.json));
-    println!(
-        "wrote {} and {}",
-        a.out.join("experiment.json").display(),
-        a.out.join("report.md").display()
-    );
+    super::print_wrote(&a.out, "experiment.json");
     Ok(())
 }

@@ -24,8 +24,7 @@ use tspvc_controller::paper::{Scenario, UnknownScenario};
 use tspvc_controller::path::PathError;
 use tspvc_controller::plan::PlanError;
 use tspvc_controller::setup::{
-    parse_joint_vector as parse_joints, LoadFlags, Overrides, Setup, SetupError, SetupFile,
-    UsageError,
+    parse_joint_vector as parse_joints, Overrides, Setup, SetupError, SetupFile, UsageError,
 };
 use tspvc_plant_sim::run::RunError;
 
@@ -114,6 +113,35 @@ impl JobArgs {
     }
 }
 
+/// A long job's files (MCAP files, plots) written by `write` unless `no_files`, announced on stderr unless
+/// `quiet`; the seconds they took (0 when skipped).
+pub fn write_files_timed(
+    no_files: bool,
+    quiet: bool,
+    what: &str,
+    out: &std::path::Path,
+    write: impl FnOnce() -> Result<(), CliError>,
+) -> Result<f64, CliError> {
+    if no_files {
+        return Ok(0.0);
+    }
+    if !quiet {
+        eprintln!("writing {what} to {} ...", out.display());
+    }
+    let t0 = std::time::Instant::now();
+    write()?;
+    Ok(t0.elapsed().as_secs_f64())
+}
+
+/// The last line of a long job: the JSON file and the report it wrote.
+pub fn print_wrote(out: &std::path::Path, json: &str) {
+    println!(
+        "wrote {} and {}",
+        out.join(json).display(),
+        out.join("report.md").display()
+    );
+}
+
 pub fn usage(msg: impl Into<String>) -> CliError {
     CliError::Usage(UsageError(msg.into()))
 }
@@ -121,17 +149,6 @@ pub fn usage(msg: impl Into<String>) -> CliError {
 /// Parses `N1,...,N7` into a joint vector; errors name the argument and the offending value.
 pub fn parse_joint_vector(arg: &str, text: &str) -> Result<Vector7, CliError> {
     parse_joints(text).map_err(|e| usage(format!("{arg}: {e}")))
-}
-
-/// Checks a finite positive scale factor.
-pub fn check_scale(arg: &str, v: f64) -> Result<f64, CliError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(usage(format!(
-            "{arg}: must be a finite positive number, got {v}"
-        )))
-    }
 }
 
 /// Checks a finite non-negative number.
@@ -151,21 +168,9 @@ pub fn load_model(
     length_scale: f64,
     mass_scale: f64,
 ) -> Result<Model, CliError> {
-    let length_scale = check_scale("--length-scale", length_scale)?;
-    let mass_scale = check_scale("--mass-scale", mass_scale)?;
+    let length_scale = tspvc_cli::positive("--length-scale", length_scale)?;
+    let mass_scale = tspvc_cli::positive("--mass-scale", mass_scale)?;
     Ok(files::read_model_or_panda(file)?.perturbed(length_scale, mass_scale)?)
-}
-
-/// The load flags `<prefix>` (a `[payload]` file), `<prefix>-mass`, `-com`, `-inertia`, checked.
-pub fn load_flags(
-    prefix: &'static str,
-    file: Option<&std::path::Path>,
-    mass: Option<f64>,
-    com: Option<&str>,
-    inertia: Option<&str>,
-) -> Result<LoadFlags, CliError> {
-    let file = file.map(files::read_payload).transpose()?;
-    Ok(LoadFlags::parse(prefix, file, mass, com, inertia)?)
 }
 
 /// Checks q against the joint limits: an error with `strict`, a warning on stderr otherwise.

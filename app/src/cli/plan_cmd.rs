@@ -7,49 +7,13 @@ use clap::Args;
 use serde::de::DeserializeOwned;
 use serde_json::json;
 use std::path::PathBuf;
+use tspvc_cli::{positive, LoadArgs};
 use tspvc_controller::files;
 use tspvc_controller::model::{forward_kinematics, Data, Model, Vector7, NJ};
 use tspvc_controller::options::parse_name;
 use tspvc_controller::plan::Plan;
 use tspvc_controller::setup::{LoadFlags, Overrides, Setup};
 use tspvc_controller::topp::Scheme;
-
-/// The end-effector load options of `plan`, `run` and `study`: the load the robot carries, in the controller's
-/// model (and, for `run` and `study`, on the simulated robot unless `--plant-payload*` says otherwise).
-#[derive(Args, Debug, Clone, Default)]
-pub struct PayloadArgs {
-    /// End-effector load file (a [payload] table, e.g. controller/models/franka_hand.toml): the load the
-    /// robot carries, in the controller's model (and the plant's of `run`) [model.payload].
-    #[arg(long = "payload", value_name = "FILE")]
-    pub file: Option<PathBuf>,
-    /// Load mass (kg); replaces that part of the load in force [model.payload.mass].
-    #[arg(long = "payload-mass", allow_hyphen_values = true, value_name = "KG")]
-    pub mass: Option<f64>,
-    /// Load centre of mass in the flange frame, x,y,z (m) [model.payload.com].
-    #[arg(long = "payload-com", allow_hyphen_values = true, value_name = "X,Y,Z")]
-    pub com: Option<String>,
-    /// Load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2)
-    /// [model.payload.inertia].
-    #[arg(
-        long = "payload-inertia",
-        allow_hyphen_values = true,
-        value_name = "XX,XY,XZ,YY,YZ,ZZ"
-    )]
-    pub inertia: Option<String>,
-}
-
-impl PayloadArgs {
-    /// The options, read and checked.
-    pub fn flags(&self) -> Result<LoadFlags, CliError> {
-        super::load_flags(
-            "--payload",
-            self.file.as_deref(),
-            self.mass,
-            self.com.as_deref(),
-            self.inertia.as_deref(),
-        )
-    }
-}
 
 /// Options shared by the commands that plan: the setup file, and flags that override it (each under the
 /// setup key named in its help).
@@ -107,7 +71,7 @@ pub struct PlanArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub sdot_end: Option<f64>,
     #[command(flatten)]
-    pub payload: PayloadArgs,
+    pub payload: LoadArgs,
     /// Fraction of each torque limit held back from the nominal profile (the controller keeps the full
     /// limits) [plan.torque_margin; default 0, the paper's setting].
     #[arg(long, allow_hyphen_values = true)]
@@ -152,13 +116,10 @@ impl PlanArgs {
             o.set("model.tcp_offset", v);
         }
         if let Some(v) = self.length_scale {
-            o.set(
-                "model.length_scale",
-                super::check_scale("--length-scale", v)?,
-            );
+            o.set("model.length_scale", positive("--length-scale", v)?);
         }
         if let Some(v) = self.mass_scale {
-            o.set("model.mass_scale", super::check_scale("--mass-scale", v)?);
+            o.set("model.mass_scale", positive("--mass-scale", v)?);
         }
         if let Some(n) = self.grid {
             if n < 2 {

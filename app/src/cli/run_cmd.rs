@@ -8,11 +8,12 @@ use anyhow::Context;
 use clap::Args;
 use std::path::PathBuf;
 use std::sync::Arc;
-use tspvc_controller::config::{InfeasiblePolicy, PvcMode};
+use tspvc_cli::{load_flags, positive, BehaviourArgs, LawArgs};
+use tspvc_controller::config::InfeasiblePolicy;
 use tspvc_controller::controller::LoadIdentification;
 use tspvc_controller::model::PayloadDescription;
 use tspvc_controller::setup::Setup;
-use tspvc_plant_sim::plant::{BehaviourFlags, PlantConfig};
+use tspvc_plant_sim::plant::PlantConfig;
 use tspvc_plant_sim::run::{run, RunLimits};
 
 /// The setup of `tspvc run`: the library's setup with the plant's and the run's tables.
@@ -22,15 +23,8 @@ pub type RunSetup = Setup<PlantConfig, RunLimits>;
 pub struct RunArgs {
     #[command(flatten)]
     pub plan: PlanArgs,
-    /// Nullspace design: 1 (equilibrium), 2 (damping), 3 (joint path) [controller.controller; default 3].
-    #[arg(long)]
-    pub controller: Option<u8>,
-    /// Path-velocity control on (true) or off (false) [controller.pvc; default true].
-    #[arg(long)]
-    pub pvc: Option<bool>,
-    /// The PVC law: robust (ours, the default) or paper [controller.pvc_mode].
-    #[arg(long)]
-    pub pvc_mode: Option<PvcMode>,
+    #[command(flatten)]
+    pub law: LawArgs,
     /// Fit the load (and a common link-mass error) at the end of the settle phase and replan on it
     /// [controller.identify_load; default: on with the robust PVC's observer].
     #[arg(long, value_name = "BOOL")]
@@ -39,9 +33,6 @@ pub struct RunArgs {
     /// the paper's k_gamma where neither the setup file nor a flag sets them.
     #[arg(long)]
     pub scenario: Option<u8>,
-    /// [controller.k_gamma; default: the paper's value of the controller]
-    #[arg(long, allow_hyphen_values = true)]
-    pub k_gamma: Option<f64>,
     /// [controller.alpha; default 20]
     #[arg(long, allow_hyphen_values = true)]
     pub alpha: Option<f64>,
@@ -57,14 +48,6 @@ pub struct RunArgs {
     /// PVC look-ahead in ticks (ours, not in the paper; 0: the paper's PVC) [controller.lookahead_ticks].
     #[arg(long)]
     pub lookahead: Option<usize>,
-    /// PVC keeps every torque within dtau_max·dt of the last command, and clips to it (ours)
-    /// [controller.torque_rate_bounds].
-    #[arg(long)]
-    pub torque_rate_bounds: bool,
-    /// PVC keeps the predicted joint velocities inside the limits, the look-ahead brakes for them (ours)
-    /// [controller.velocity_bounds].
-    #[arg(long)]
-    pub velocity_bounds: bool,
     /// Plant masses and inertias x this [plant.mass_scale].
     #[arg(long, allow_hyphen_values = true)]
     pub plant_mass_scale: Option<f64>,
@@ -85,26 +68,12 @@ pub struct RunArgs {
     /// [plant.payload.inertia].
     #[arg(long, allow_hyphen_values = true, value_name = "XX,XY,XZ,YY,YZ,ZZ")]
     pub plant_payload_inertia: Option<String>,
-    /// The plant's torque-rate limiter (libfranka 0.9): the applied torque moves at most dtau_max·dt per
-    /// step [plant.torque_rate_limit].
-    #[arg(long)]
-    pub torque_rate_limit: bool,
-    /// The plant's safety stop on a joint velocity or position limit: the run ends there [plant.safety_stop].
-    #[arg(long)]
-    pub safety_stop: bool,
-    /// Gaussian noise on the measured joint velocity, standard deviation (rad/s) [plant.dq_noise_std].
-    #[arg(long, value_name = "RAD_PER_S", allow_hyphen_values = true)]
-    pub dq_noise: Option<f64>,
-    /// Seed of the velocity noise [plant.noise_seed; default 1].
-    #[arg(long)]
-    pub noise_seed: Option<u64>,
+    #[command(flatten)]
+    pub behaviour: BehaviourArgs,
     /// The true TCP offset along the flange z axis (m), for a tool other than the model's
     /// [plant.tcp_offset].
     #[arg(long, value_name = "M", allow_hyphen_values = true)]
     pub plant_tcp_offset: Option<f64>,
-    /// Add Gaz et al. joint friction to the plant [plant.friction].
-    #[arg(long)]
-    pub friction: bool,
     /// Output folder for the MCAP file and the plots.
     #[arg(long, default_value = "run-out")]
     pub out: PathBuf,
@@ -119,18 +88,11 @@ pub struct RunArgs {
 /// The setup of the file and the flags.
 pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
     let mut o = a.plan.overrides()?;
-    super::set_controller(&mut o, a.controller)?;
-    if let Some(v) = a.pvc {
-        o.set("controller.pvc", v);
-    }
+    a.law.set(&mut o)?;
     if let Some(v) = a.identify_load {
         o.set("controller.identify_load", v);
     }
-    if let Some(m) = a.pvc_mode {
-        o.set_serialized("controller.pvc_mode", &m)?;
-    }
     for (key, v) in [
-        ("controller.k_gamma", a.k_gamma),
         ("controller.alpha", a.alpha),
         ("controller.k_q", a.k_q),
         ("controller.d_q", a.d_q),
@@ -141,12 +103,6 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
     }
     if let Some(v) = a.lookahead {
         o.set("controller.lookahead_ticks", v as i64);
-    }
-    if a.torque_rate_bounds {
-        o.set("controller.torque_rate_bounds", true);
-    }
-    if a.velocity_bounds {
-        o.set("controller.velocity_bounds", true);
     }
     if let Some(p) = &a.policy {
         let policy = match p.as_str() {
@@ -162,28 +118,17 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
         o.set_serialized("controller.infeasible_policy", &policy)?;
     }
     if let Some(v) = a.plant_mass_scale {
-        o.set(
-            "plant.mass_scale",
-            super::check_scale("--plant-mass-scale", v)?,
-        );
+        o.set("plant.mass_scale", positive("--plant-mass-scale", v)?);
     }
     if let Some(v) = a.plant_length_scale {
-        o.set(
-            "plant.length_scale",
-            super::check_scale("--plant-length-scale", v)?,
-        );
+        o.set("plant.length_scale", positive("--plant-length-scale", v)?);
     }
-    BehaviourFlags {
-        friction: a.friction,
-        torque_rate_limit: a.torque_rate_limit,
-        safety_stop: a.safety_stop,
-        dq_noise: a.dq_noise,
-        noise_seed: a.noise_seed,
-        tcp_offset: a.plant_tcp_offset.map(|v| (v, "--plant-tcp-offset")),
-    }
-    .set(&mut o)?;
+    a.behaviour.set(
+        &mut o,
+        a.plant_tcp_offset.map(|v| (v, "--plant-tcp-offset")),
+    )?;
     let (setup, mut o): (RunSetup, _) = a.plan.build(o, Some(a.scenario.unwrap_or(1)), true)?;
-    let flags = super::load_flags(
+    let flags = load_flags(
         "--plant-payload",
         a.plant_payload.as_deref(),
         a.plant_payload_mass,

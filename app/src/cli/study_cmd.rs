@@ -20,7 +20,7 @@ pub struct StudyArgs {
     #[arg(long)]
     pub lookahead: Option<usize>,
     #[command(flatten)]
-    pub payload: super::plan_cmd::PayloadArgs,
+    pub payload: tspvc_cli::LoadArgs,
     /// The robot's limits: the plant's torque-rate limiter (libfranka 0.9) and safety stop on a joint
     /// limit on every run, and the PVC runs with the torque-rate and velocity bounds (ours).
     #[arg(long)]
@@ -79,21 +79,17 @@ pub fn run(a: &StudyArgs) -> Result<(), super::CliError> {
         ..opts
     };
     let mut result = run_study(&opts)?;
-    if !a.no_files {
-        if !a.job.quiet {
-            eprintln!("writing MCAP files and plots to {} ...", a.out.display());
-        }
-        let t0 = std::time::Instant::now();
-        write_study_files(&mut result, &a.out, job.threads)?;
-        result.json.timings.files = t0.elapsed().as_secs_f64();
-        result.json.timings.total += result.json.timings.files;
-    }
+    let files = super::write_files_timed(
+        a.no_files,
+        a.job.quiet,
+        "MCAP files and plots",
+        &a.out,
+        || Ok(write_study_files(&mut result, &a.out, job.threads)?),
+    )?;
+    result.json.timings.files = files;
+    result.json.timings.total += files;
     write_study_reports(&result, &a.out)?;
     print!("{}", crate::report::terminal(&result.json));
-    println!(
-        "wrote {} and {}",
-        a.out.join("study.json").display(),
-        a.out.join("report.md").display()
-    );
+    super::print_wrote(&a.out, "study.json");
     Ok(())
 }

@@ -3,9 +3,7 @@
 //! - [`plant`]: the simulated Panda (or the shape of a robot gateway);
 //! - [`controller`]: the TS-PVC controller (or any FMU) on the state it receives;
 //! - [`record`]: everything under `tspvc/<robot>/` into an MCAP file;
-//! - [`load`]: the end-effector load options of both nodes.
 
 pub mod controller;
-pub mod load;
 pub mod plant;
 pub mod record;

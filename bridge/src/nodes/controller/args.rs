@@ -2,12 +2,12 @@
 //! `--config` file, then the options as overrides under the file's keys).
 
 use crate::error::NodeError;
-use crate::nodes::load::LoadArgs;
 use crate::session::CommonArgs;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
-use tspvc_controller::config::{ControllerConfig, Nullspace, PvcMode};
+use tspvc_cli::{positive, LawArgs, LoadArgs};
+use tspvc_controller::config::ControllerConfig;
 use tspvc_controller::files;
 use tspvc_controller::paper::Scenario;
 use tspvc_controller::plan::Plan;
@@ -42,24 +42,8 @@ pub struct ControllerArgs {
     /// below override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Nullspace design: 1 (equilibrium), 2 (damping), 3 (joint path) [controller.controller; default 3].
-    #[arg(long)]
-    pub controller: Option<u8>,
-    /// Path-velocity control on (true) or off (false) [controller.pvc; default true].
-    #[arg(long)]
-    pub pvc: Option<bool>,
-    /// The PVC law: robust (ours) or paper [controller.pvc_mode; default robust].
-    #[arg(long)]
-    pub pvc_mode: Option<PvcMode>,
-    /// k_γ [controller.k_gamma]; the paper's value of the controller and scenario when absent.
-    #[arg(long)]
-    pub k_gamma: Option<f64>,
-    /// PVC keeps every torque within dtau_max·dt of the last command (ours) [controller.torque_rate_bounds].
-    #[arg(long)]
-    pub torque_rate_bounds: bool,
-    /// PVC keeps the predicted joint velocities inside the limits (ours) [controller.velocity_bounds].
-    #[arg(long)]
-    pub velocity_bounds: bool,
+    #[command(flatten)]
+    pub law: LawArgs,
     /// The paper's scenario (1 or 2): picks the paper's k_γ where nothing sets it; the plant's masses are the
     /// plant's option.
     #[arg(long)]
@@ -128,40 +112,11 @@ impl Settings {
     }
 }
 
-fn positive(name: &str, v: f64) -> Result<f64, NodeError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(NodeError::argument(format!(
-            "{name}: must be a positive number, got {v}"
-        )))
-    }
-}
-
 impl ControllerArgs {
     /// The overrides of the options.
     fn overrides(&self) -> Result<Overrides, NodeError> {
         let mut o = Overrides::new();
-        if let Some(n) = self.controller {
-            let c = Nullspace::try_from(n)
-                .map_err(|e| NodeError::argument(format!("--controller: {e}")))?;
-            o.set("controller.controller", c.number() as i64);
-        }
-        if let Some(v) = self.pvc {
-            o.set("controller.pvc", v);
-        }
-        if let Some(v) = self.pvc_mode {
-            o.set("controller.pvc_mode", v.name());
-        }
-        if let Some(v) = self.k_gamma {
-            o.set("controller.k_gamma", v);
-        }
-        if self.torque_rate_bounds {
-            o.set("controller.torque_rate_bounds", true);
-        }
-        if self.velocity_bounds {
-            o.set("controller.velocity_bounds", true);
-        }
+        self.law.set(&mut o)?;
         if let Some(v) = self.model_length_scale {
             o.set("model.length_scale", positive("--model-length-scale", v)?);
         }

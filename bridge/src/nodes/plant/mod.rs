@@ -22,7 +22,6 @@ pub mod core;
 pub mod realtime;
 
 use self::core::{Mode, PlantCore};
-use super::load::LoadArgs;
 use crate::error::NodeError;
 use crate::msgs::{TYPE_JOINT_STATE, TYPE_POSE_STAMPED, TYPE_TWIST_STAMPED};
 use crate::protocol::{cdr_encoding, json_encoding, Keys};
@@ -33,9 +32,10 @@ use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+use tspvc_cli::{positive, BehaviourArgs, LoadArgs};
 use tspvc_controller::model::{Model, PayloadDescription, Vector7};
 use tspvc_controller::setup::{parse_joint_vector, NoTable, Overrides, Setup};
-use tspvc_plant_sim::plant::{BehaviourFlags, Plant, PlantConfig};
+use tspvc_plant_sim::plant::{Plant, PlantConfig};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Query;
@@ -69,23 +69,8 @@ pub struct PlantArgs {
     /// Plant lengths x this [plant.length_scale].
     #[arg(long)]
     pub length_scale: Option<f64>,
-    /// Add Gaz et al. joint friction [plant.friction].
-    #[arg(long)]
-    pub friction: bool,
-    /// The torque-rate limiter of libfranka 0.9: the applied torque moves at most dtau_max·dt per step
-    /// [plant.torque_rate_limit].
-    #[arg(long)]
-    pub torque_rate_limit: bool,
-    /// The safety stop on a joint velocity or position limit: the arm stops, status/plant reports it and
-    /// the node ends [plant.safety_stop].
-    #[arg(long)]
-    pub safety_stop: bool,
-    /// Gaussian noise on the published joint velocity, standard deviation (rad/s) [plant.dq_noise_std].
-    #[arg(long, value_name = "RAD_PER_S", allow_hyphen_values = true)]
-    pub dq_noise: Option<f64>,
-    /// Seed of that noise [plant.noise_seed; default 1].
-    #[arg(long)]
-    pub noise_seed: Option<u64>,
+    #[command(flatten)]
+    pub behaviour: BehaviourArgs,
     /// The true TCP offset along the flange z axis (m), a tool other than the model's [plant.tcp_offset].
     #[arg(long, value_name = "M", allow_hyphen_values = true)]
     pub tcp_offset: Option<f64>,
@@ -356,16 +341,6 @@ pub(crate) fn reply_reset(q: Query, r: Result<(Vector7, Vec<u8>), String>) {
     }
 }
 
-fn positive(name: &str, v: f64) -> Result<f64, NodeError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(NodeError::argument(format!(
-            "{name}: must be a positive number, got {v}"
-        )))
-    }
-}
-
 /// The plant's configuration of the options: the project's setup layer with the `[plant]` table.
 pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     let mut o = Overrides::new();
@@ -380,15 +355,8 @@ pub fn plant_config(a: &PlantArgs) -> Result<PlantConfig, NodeError> {
     if let Some(v) = a.length_scale {
         o.set("plant.length_scale", positive("--length-scale", v)?);
     }
-    BehaviourFlags {
-        friction: a.friction,
-        torque_rate_limit: a.torque_rate_limit,
-        safety_stop: a.safety_stop,
-        dq_noise: a.dq_noise,
-        noise_seed: a.noise_seed,
-        tcp_offset: a.tcp_offset.map(|v| (v, "--tcp-offset")),
-    }
-    .set(&mut o)?;
+    a.behaviour
+        .set(&mut o, a.tcp_offset.map(|v| (v, "--tcp-offset")))?;
     let flags = a.load.flags()?;
     if !flags.is_empty() {
         let base = nominal_of(a)?
