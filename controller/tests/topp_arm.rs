@@ -311,20 +311,37 @@ fn torque_limits_below_gravity_are_infeasible_where_they_drop() {
     }
 }
 
+/// The N = 500 arm problem solved with the limits `add` puts on it; the time must exceed the unlimited one by
+/// more than 1 %.
+fn solve_slower_with(
+    scheme: Scheme,
+    add: impl FnOnce(&CubicPath2, &mut ToppProblem),
+) -> (TwoLinkArm, CubicPath2, Profile) {
+    let (arm, path, mut p) = setup(500, scheme);
+    let t_free = solve(&p).unwrap().t_nom();
+    add(&path, &mut p);
+    let pr = solve(&p).unwrap();
+    assert!(
+        pr.t_nom() > t_free * 1.01,
+        "{scheme:?}: {} vs {t_free}",
+        pr.t_nom()
+    );
+    (arm, path, pr)
+}
+
+/// More than 50 of the checked values were at their limit (`what` names them in the message).
+fn assert_many_at_the_limit(at_limit: usize, scheme: Scheme, what: &str) {
+    assert!(at_limit > 50, "{scheme:?}: only {at_limit} {what}");
+}
+
 #[test]
 fn joint_velocity_limits_are_respected() {
     let qd_max = [4.0, 4.0];
     for scheme in SCHEMES {
-        let (arm, path, mut p) = setup(500, scheme);
-        let t_free = solve(&p).unwrap().t_nom();
-        let dq: Vec<[f64; 2]> = p.grid.iter().map(|&s| path.eval(s).1).collect();
-        p.add_velocity_limits(&dq, &qd_max).unwrap();
-        let pr = solve(&p).unwrap();
-        assert!(
-            pr.t_nom() > t_free * 1.01,
-            "{scheme:?}: {} vs {t_free}",
-            pr.t_nom()
-        );
+        let (arm, path, pr) = solve_slower_with(scheme, |path, p| {
+            let dq: Vec<[f64; 2]> = p.grid.iter().map(|&s| path.eval(s).1).collect();
+            p.add_velocity_limits(&dq, &qd_max).unwrap();
+        });
         let mut at_limit = 0;
         for (i, &x) in pr.x.iter().enumerate() {
             let (_, qd, _) = joint_state(&path, pr.s[i], 0.0, x);
@@ -337,10 +354,7 @@ fn joint_velocity_limits_are_respected() {
                 at_limit += (qd[k].abs() >= qd_max[k] * (1.0 - 1e-9)) as usize;
             }
         }
-        assert!(
-            at_limit > 50,
-            "{scheme:?}: only {at_limit} nodes at the velocity limit"
-        );
+        assert_many_at_the_limit(at_limit, scheme, "nodes at the velocity limit");
         // The torque limits still hold.
         for i in 0..500 {
             for (j, u, x) in constraint_points(&pr, scheme, i) {
@@ -355,20 +369,14 @@ fn joint_velocity_limits_are_respected() {
 fn joint_acceleration_limits_are_respected() {
     let qdd_max = [25.0, 25.0];
     for scheme in SCHEMES {
-        let (arm, path, mut p) = setup(500, scheme);
-        let t_free = solve(&p).unwrap().t_nom();
-        let (dq, ddq): (Vec<[f64; 2]>, Vec<[f64; 2]>) = p
-            .grid
-            .iter()
-            .map(|&s| (path.eval(s).1, path.eval(s).2))
-            .unzip();
-        p.add_acceleration_limits(&dq, &ddq, &qdd_max).unwrap();
-        let pr = solve(&p).unwrap();
-        assert!(
-            pr.t_nom() > t_free * 1.01,
-            "{scheme:?}: {} vs {t_free}",
-            pr.t_nom()
-        );
+        let (arm, path, pr) = solve_slower_with(scheme, |path, p| {
+            let (dq, ddq): (Vec<[f64; 2]>, Vec<[f64; 2]>) = p
+                .grid
+                .iter()
+                .map(|&s| (path.eval(s).1, path.eval(s).2))
+                .unzip();
+            p.add_acceleration_limits(&dq, &ddq, &qdd_max).unwrap();
+        });
         let mut at_limit = 0;
         for i in 0..500 {
             for (j, u, x) in constraint_points(&pr, scheme, i) {
@@ -385,10 +393,7 @@ fn joint_acceleration_limits_are_respected() {
                 }
             }
         }
-        assert!(
-            at_limit > 50,
-            "{scheme:?}: only {at_limit} points at the acceleration limit"
-        );
+        assert_many_at_the_limit(at_limit, scheme, "points at the acceleration limit");
     }
 }
 
