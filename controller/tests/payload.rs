@@ -32,46 +32,59 @@ fn tcp_at(p: &[f64; 3]) -> Model {
     Model::from_description(d, "test").unwrap()
 }
 
-#[test]
-fn a_load_adds_the_gravity_torque_of_its_weight_at_its_centre_of_mass() {
+/// The bare Panda, the load, the Panda carrying it, and the Panda whose TCP is at the load's centre of mass.
+struct LoadedPanda {
+    bare: Model,
+    load: PayloadDescription,
+    loaded: Model,
+    at_com: Model,
+}
+
+/// Runs `check` on 100 random states from `Rng(seed)`, with the [`LoadedPanda`] and one `Data`.
+fn on_random_states(seed: u64, mut check: impl FnMut(&LoadedPanda, &mut Data, &mut Rng)) {
     let bare = Model::panda();
-    let p = load();
-    let loaded = bare.with_payload(Some(p)).unwrap();
-    let at_com = tcp_at(&p.com);
+    let load = load();
+    let arm = LoadedPanda {
+        loaded: bare.with_payload(Some(load)).unwrap(),
+        at_com: tcp_at(&load.com),
+        bare,
+        load,
+    };
     let mut d = Data::new();
-    let mut rng = Rng(7);
+    let mut rng = Rng(seed);
     for _ in 0..100 {
-        let q = rng.q(&bare);
-        let dg = gravity(&loaded, &mut d, &q) - gravity(&bare, &mut d, &q);
-        let j = tcp_jacobian(&at_com, &mut d, &q);
-        // τ_g = ∂V/∂q with V = −m gᵀ p_c: −J_vᵀ m g.
-        let expect = -(j.fixed_rows::<3>(0).transpose() * (bare.gravity * p.mass));
-        assert!((dg - expect).abs().max() < 1e-10, "{dg} vs {expect}");
+        check(&arm, &mut d, &mut rng);
     }
 }
 
 #[test]
+fn a_load_adds_the_gravity_torque_of_its_weight_at_its_centre_of_mass() {
+    on_random_states(7, |arm, d, rng| {
+        let q = rng.q(&arm.bare);
+        let dg = gravity(&arm.loaded, d, &q) - gravity(&arm.bare, d, &q);
+        let j = tcp_jacobian(&arm.at_com, d, &q);
+        // τ_g = ∂V/∂q with V = −m gᵀ p_c: −J_vᵀ m g.
+        let expect = -(j.fixed_rows::<3>(0).transpose() * (arm.bare.gravity * arm.load.mass));
+        assert!((dg - expect).abs().max() < 1e-10, "{dg} vs {expect}");
+    });
+}
+
+#[test]
 fn a_load_adds_the_kinetic_energy_of_one_rigid_body() {
-    let bare = Model::panda();
-    let p = load();
-    let loaded = bare.with_payload(Some(p)).unwrap();
-    let at_com = tcp_at(&p.com);
-    let mut d = Data::new();
-    let mut rng = Rng(8);
-    for _ in 0..100 {
-        let (q, qd) = (rng.q(&bare), rng.v(2.0));
-        let de = kinetic_energy(&loaded, &mut d, &q, &qd) - kinetic_energy(&bare, &mut d, &q, &qd);
-        let k = tcp_kinematics(&at_com, &mut d, &q, &qd);
+    on_random_states(8, |arm, d, rng| {
+        let (q, qd) = (rng.q(&arm.bare), rng.v(2.0));
+        let de = kinetic_energy(&arm.loaded, d, &q, &qd) - kinetic_energy(&arm.bare, d, &q, &qd);
+        let k = tcp_kinematics(&arm.at_com, d, &q, &qd);
         let v: Vector3<f64> = k.twist.fixed_rows::<3>(0).into_owned();
         let w: Vector3<f64> = k.twist.fixed_rows::<3>(3).into_owned();
         // Inertia about the centre of mass in base axes: R I Rᵀ with R the flange's (= this TCP's) rotation.
-        let i_base = k.pose.r * p.inertia.matrix() * k.pose.r.transpose();
-        let expect = 0.5 * p.mass * v.norm_squared() + 0.5 * w.dot(&(i_base * w));
+        let i_base = k.pose.r * arm.load.inertia.matrix() * k.pose.r.transpose();
+        let expect = 0.5 * arm.load.mass * v.norm_squared() + 0.5 * w.dot(&(i_base * w));
         assert!(
             (de - expect).abs() < 1e-10 * (1.0 + expect),
             "{de} vs {expect}"
         );
-    }
+    });
 }
 
 #[test]
