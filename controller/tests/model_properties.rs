@@ -3,62 +3,63 @@
 use tspvc_controller::model::*;
 use tspvc_controller::testing::Rng;
 
-/// A small deterministic generator (xorshift64*), so the tests need no RNG crate.
+/// Random states per property.
 const STATES: usize = 200;
+
+/// Runs `check` on STATES random Panda states drawn from `Rng(seed)`, with one `Data` for all of them.
+fn on_random_states(seed: u64, mut check: impl FnMut(&Model, &mut Data, &mut Rng)) {
+    let m = Model::panda();
+    let mut d = Data::new();
+    let mut rng = Rng(seed);
+    for _ in 0..STATES {
+        check(&m, &mut d, &mut rng);
+    }
+}
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {
-    let m = Model::panda();
-    let mut d = Data::new();
-    let mut rng = Rng(1);
-    for _ in 0..STATES {
-        let q = rng.q(&m);
-        let b = crba(&m, &mut d, &q);
+    on_random_states(1, |m, d, rng| {
+        let q = rng.q(m);
+        let b = crba(m, d, &q);
         assert!((b - b.transpose()).abs().max() < 1e-14);
         let eig = b.symmetric_eigenvalues();
         assert!(eig.min() > 1e-4, "eigenvalues {eig} at q = {q}");
-    }
+    });
 }
 
 #[test]
 fn rnea_is_b_qdd_plus_n_and_forward_dynamics_inverts_it() {
-    let m = Model::panda();
-    let mut d = Data::new();
-    let mut rng = Rng(2);
-    for _ in 0..STATES {
-        let (q, qd, qdd) = (rng.q(&m), rng.v(2.0), rng.v(10.0));
-        let tau = rnea(&m, &mut d, &q, &qd, &qdd);
-        let b = crba(&m, &mut d, &q);
-        let n = nonlinear_effects(&m, &mut d, &q, &qd);
+    on_random_states(2, |m, d, rng| {
+        let (q, qd, qdd) = (rng.q(m), rng.v(2.0), rng.v(10.0));
+        let tau = rnea(m, d, &q, &qd, &qdd);
+        let b = crba(m, d, &q);
+        let n = nonlinear_effects(m, d, &q, &qd);
         assert!((tau - (b * qdd + n)).abs().max() < 1e-10);
-        let back = forward_dynamics(&m, &mut d, &q, &qd, &tau).unwrap();
+        let back = forward_dynamics(m, d, &q, &qd, &tau).unwrap();
         assert!((back - qdd).abs().max() < 1e-8, "{back} vs {qdd}");
         // g = RNEA(q, 0, 0)
-        let g = gravity(&m, &mut d, &q);
-        let g2 = rnea(&m, &mut d, &q, &Vector7::zeros(), &Vector7::zeros());
+        let g = gravity(m, d, &q);
+        let g2 = rnea(m, d, &q, &Vector7::zeros(), &Vector7::zeros());
         assert!((g - g2).abs().max() < 1e-12);
-    }
+    });
 }
 
 #[test]
 fn jacobian_matches_finite_differences_of_forward_kinematics() {
-    let m = Model::panda();
-    let mut d = Data::new();
-    let mut rng = Rng(3);
     let h = 1e-6;
-    for _ in 0..STATES {
-        let q = rng.q(&m);
-        let j = tcp_jacobian(&m, &mut d, &q);
+    on_random_states(3, |m, d, rng| {
+        let q = rng.q(m);
+        let j = tcp_jacobian(m, d, &q);
         for k in 0..NJ {
             let mut qp = q;
             qp[k] += h;
             let mut qm = q;
             qm[k] -= h;
-            let tp = forward_kinematics(&m, &mut d, &qp);
-            let tm = forward_kinematics(&m, &mut d, &qm);
+            let tp = forward_kinematics(m, d, &qp);
+            let tm = forward_kinematics(m, d, &qm);
             let dp = (tp.p - tm.p) / (2.0 * h);
             // Angular velocity from Ṙ Rᵀ = S(ω).
-            let t0 = forward_kinematics(&m, &mut d, &q);
+            let t0 = forward_kinematics(m, d, &q);
             let s = (tp.r - tm.r) / (2.0 * h) * t0.r.transpose();
             let w = nalgebra::Vector3::new(s[(2, 1)], s[(0, 2)], s[(1, 0)]);
             for r in 0..3 {
@@ -69,23 +70,20 @@ fn jacobian_matches_finite_differences_of_forward_kinematics() {
                 );
             }
         }
-    }
+    });
 }
 
 #[test]
 fn jdot_qdot_matches_directional_difference_of_the_jacobian() {
-    let m = Model::panda();
-    let mut d = Data::new();
-    let mut rng = Rng(4);
     let h = 1e-6;
-    for _ in 0..STATES {
-        let (q, qd) = (rng.q(&m), rng.v(2.0));
-        let jd = tcp_jdot_qdot(&m, &mut d, &q, &qd);
-        let jp = tcp_jacobian(&m, &mut d, &(q + qd * h));
-        let jm = tcp_jacobian(&m, &mut d, &(q - qd * h));
+    on_random_states(4, |m, d, rng| {
+        let (q, qd) = (rng.q(m), rng.v(2.0));
+        let jd = tcp_jdot_qdot(m, d, &q, &qd);
+        let jp = tcp_jacobian(m, d, &(q + qd * h));
+        let jm = tcp_jacobian(m, d, &(q - qd * h));
         let fd = (jp - jm) / (2.0 * h) * qd;
         assert!((jd - fd).abs().max() < 1e-7, "{jd} vs {fd}");
-    }
+    });
 }
 
 #[test]
