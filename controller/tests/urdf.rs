@@ -236,23 +236,15 @@ fn error_of(text: &str, opts: &UrdfOptions) -> String {
 fn every_loader_error_names_what_is_wrong_and_where() {
     let good = chain(&AXES, true);
     let none = UrdfOptions::default();
+    // The good chain with `from` replaced by `to`, loaded without options.
+    let edited = |from: &str, to: &str, needles: &'static [&'static str]| {
+        (good.replace(from, to), none.clone(), needles)
+    };
     let cases: Vec<(String, UrdfOptions, &[&str])> = vec![
         ("<robot name=\"x\"><link".into(), none.clone(), &["arm.urdf", "not a readable URDF"]),
-        (
-            good.replace("name=\"j3\" type=\"revolute\"", "name=\"j3\" type=\"prismatic\""),
-            none.clone(),
-            &["joint j3 (line", "prismatic", "only revolute, continuous and fixed"],
-        ),
-        (
-            good.replace("<limit lower=\"-2.5\" upper=\"2.5\" velocity=\"2\" effort=\"80\"/></joint>\n<link name=\"l5\"", "</joint>\n<link name=\"l5\""),
-            none.clone(),
-            &["joint j4", "<limit>"],
-        ),
-        (
-            good.replace("</robot>", "<link name=\"other\"/><joint name=\"extra\" type=\"revolute\"><parent link=\"l2\"/><child link=\"other\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\" velocity=\"1\" effort=\"1\"/></joint></robot>"),
-            none.clone(),
-            &["link l2 (line", "branches", "--tip-link"],
-        ),
+        edited("name=\"j3\" type=\"revolute\"", "name=\"j3\" type=\"prismatic\"", &["joint j3 (line", "prismatic", "only revolute, continuous and fixed"]),
+        edited("<limit lower=\"-2.5\" upper=\"2.5\" velocity=\"2\" effort=\"80\"/></joint>\n<link name=\"l5\"", "</joint>\n<link name=\"l5\"", &["joint j4", "<limit>"]),
+        edited("</robot>", "<link name=\"other\"/><joint name=\"extra\" type=\"revolute\"><parent link=\"l2\"/><child link=\"other\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\" velocity=\"1\" effort=\"1\"/></joint></robot>", &["link l2 (line", "branches", "--tip-link"]),
         (
             good.replace("<joint name=\"j6\"", "<joint name=\"j6x\" type=\"fixed\"><parent link=\"l5\"/><child link=\"l6x\"/></joint><link name=\"l6x\"/><joint name=\"j6\"")
                 .replace("<parent link=\"l5\"/><child link=\"l6\"/>", "<parent link=\"l6x\"/><child link=\"l6\"/>"),
@@ -261,26 +253,10 @@ fn every_loader_error_names_what_is_wrong_and_where() {
         ),
         (good.clone(), UrdfOptions { tip_link: Some("nowhere".into()), ..Default::default() }, &["tip_link", "no link nowhere"]),
         (good.clone(), UrdfOptions { tip_link: Some("l4".into()), ..Default::default() }, &["has 5 moving joints", "takes 7"]),
-        (
-            good.replace("<inertia ixx=\"0.002\" ixy=\"0\"", "<inertia ixx=\"-0.002\" ixy=\"0\""),
-            none.clone(),
-            &["link hand (line", "inertial", "positive semi-definite"],
-        ),
-        (
-            good.replace("<joint name=\"j2\" type=\"revolute\">", "<joint name=\"j2\" type=\"revolute\"><mimic joint=\"j1\"/>"),
-            none.clone(),
-            &["joint j2", "mimic"],
-        ),
-        (
-            good.replace("<axis xyz=\"0 -1 0\"/>", "<axis xyz=\"0 0 0\"/>"),
-            none.clone(),
-            &["joint j2", "axis"],
-        ),
-        (
-            good.replace("</robot>", "<link name=\"l3\"/></robot>"),
-            none.clone(),
-            &["link l3 (line", "defined twice"],
-        ),
+        edited("<inertia ixx=\"0.002\" ixy=\"0\"", "<inertia ixx=\"-0.002\" ixy=\"0\"", &["link hand (line", "inertial", "positive semi-definite"]),
+        edited("<joint name=\"j2\" type=\"revolute\">", "<joint name=\"j2\" type=\"revolute\"><mimic joint=\"j1\"/>", &["joint j2", "mimic"]),
+        edited("<axis xyz=\"0 -1 0\"/>", "<axis xyz=\"0 0 0\"/>", &["joint j2", "axis"]),
+        edited("</robot>", "<link name=\"l3\"/></robot>", &["link l3 (line", "defined twice"]),
         (
             good.replacen("lower=\"-2.5\" upper=\"2.5\"", "", 1),
             none.clone(),
