@@ -37,6 +37,16 @@ fn check_derivatives(path: &dyn PosePath, tol: f64) {
     }
 }
 
+/// The path of a path file's text, its derivatives checked with `check_derivatives(_, tol)`.
+fn built_and_checked(text: &str, file: &str, tol: f64) -> Box<dyn PosePath> {
+    let path = PathDescription::from_toml_str(text, file)
+        .unwrap()
+        .build(file)
+        .unwrap();
+    check_derivatives(path.as_ref(), tol);
+    path
+}
+
 #[test]
 fn the_paper_circle_has_the_papers_geometry() {
     let c = paper::circle().build("default").unwrap();
@@ -69,11 +79,7 @@ fn line_and_pose_list_paths_have_consistent_derivatives() {
         orientation = [{ axis = "x", deg = 180 }]
         orientation_to = [{ axis = "x", deg = 180 }, { axis = "z", deg = 30 }]
     "#;
-    let line = PathDescription::from_toml_str(text, "line.toml")
-        .unwrap()
-        .build("line.toml")
-        .unwrap();
-    check_derivatives(line.as_ref(), 1e-7);
+    let line = built_and_checked(text, "line.toml", 1e-7);
     assert!((line.eval(1.0).p - Vector3::new(0.5, 0.2, 0.4)).norm() < 1e-15);
     let text = r#"
         [path]
@@ -91,11 +97,7 @@ fn line_and_pose_list_paths_have_consistent_derivatives() {
         position = [0.45, -0.1, 0.4]
         orientation = [{ axis = "x", deg = 190 }]
     "#;
-    let poses = PathDescription::from_toml_str(text, "poses.toml")
-        .unwrap()
-        .build("poses.toml")
-        .unwrap();
-    check_derivatives(poses.as_ref(), 1e-5);
+    let poses = built_and_checked(text, "poses.toml", 1e-5);
     // Interpolates the given poses at the ends.
     assert!((poses.eval(0.0).p - Vector3::new(0.4, 0.0, 0.4)).norm() < 1e-14);
     assert!((poses.eval(1.0).p - Vector3::new(0.45, -0.1, 0.4)).norm() < 1e-14);
