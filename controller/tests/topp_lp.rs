@@ -264,6 +264,24 @@ fn random_rows2(rng: &mut Rng) -> Vec<Row> {
     rows
 }
 
+/// The smallest and the largest of the values.
+fn extent(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    (
+        values.clone().fold(f64::INFINITY, f64::min),
+        values.fold(f64::NEG_INFINITY, f64::max),
+    )
+}
+
+/// [lo, hi] clipped to [−bound, bound].
+fn clipped((lo, hi): (f64, f64), bound: f64) -> (f64, f64) {
+    (lo.max(-bound), hi.min(bound))
+}
+
+/// Whether [lo, hi] is [min, max] to `tol` relative to 1 + |end|.
+fn same_range((lo, hi): (f64, f64), (min, max): (f64, f64), tol: f64) -> bool {
+    (lo - min).abs() <= tol * (1.0 + min.abs()) && (hi - max).abs() <= tol * (1.0 + max.abs())
+}
+
 #[test]
 fn projection_matches_vertex_enumeration_on_random_rows() {
     let mut rng = Rng(7);
@@ -280,8 +298,7 @@ fn projection_matches_vertex_enumeration_on_random_rows() {
             empty += 1;
             continue;
         }
-        let xmin = v.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
-        let xmax = v.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        let (xmin, xmax) = extent(v.iter().map(|p| p.1));
         if xmax - xmin < 1e-9 {
             // A (numerically) single x: borderline, only require that FM does not exclude it by much.
             assert!(
@@ -294,10 +311,9 @@ fn projection_matches_vertex_enumeration_on_random_rows() {
             !fm.is_empty(),
             "case {case}: FM empty, vertices give [{xmin}, {xmax}]; {rows:?}"
         );
-        let (lo, hi) = (fm.lo.max(-X_BOX), fm.hi.min(X_BOX));
+        let (lo, hi) = clipped((fm.lo, fm.hi), X_BOX);
         assert!(
-            (lo - xmin).abs() <= 1e-8 * (1.0 + xmin.abs())
-                && (hi - xmax).abs() <= 1e-8 * (1.0 + xmax.abs()),
+            same_range((lo, hi), (xmin, xmax), 1e-8),
             "case {case}: FM [{}, {}] vs vertices [{xmin}, {xmax}]; {rows:?}",
             fm.lo,
             fm.hi
@@ -338,12 +354,9 @@ fn projection_matches_vertex_enumeration_on_random_rows() {
                 inside && !ur.is_empty() && !ur.independent_violation,
                 "case {case}: x0 {x0}: {ur:?}"
             );
-            let umin = lv.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
-            let umax = lv.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
-            let (a, b) = (ur.lo.max(-U_BOX), ur.hi.min(U_BOX));
+            let (umin, umax) = extent(lv.iter().map(|p| p.0));
             assert!(
-                (a - umin).abs() <= 1e-7 * (1.0 + umin.abs())
-                    && (b - umax).abs() <= 1e-7 * (1.0 + umax.abs()),
+                same_range(clipped((ur.lo, ur.hi), U_BOX), (umin, umax), 1e-7),
                 "case {case}: x0 {x0}: u-range [{}, {}] vs vertices [{umin}, {umax}]",
                 ur.lo,
                 ur.hi
