@@ -15,7 +15,15 @@ fn golden() -> Value {
 }
 
 fn vec7(v: &Value) -> Vector7 {
-    Vector7::from_iterator(v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+    Vector7::from_column_slice(&floats(v))
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn mat(v: &Value) -> DMatrix<f64> {
@@ -64,38 +72,27 @@ fn every_golden_case_matches_pinocchio() {
         let qd = vec7(&c["qd"]);
         let qdd = vec7(&c["qdd"]);
 
+        // Ours against the case's entry of the same name: a rows×cols matrix (ours column-major as nalgebra
+        // stores it, the file's row by row), or a vector.
+        let matrix = |what: &str, rows: usize, cols: usize, ours: &[f64]| {
+            check(
+                name,
+                what,
+                &row_major(&DMatrix::from_column_slice(rows, cols, ours)),
+                &row_major(&mat(&c[what])),
+            )
+        };
+        let vector = |what: &str, ours: &[f64]| check(name, what, ours, &floats(&c[what]));
+
         let tcp = forward_kinematics(&model, &mut data, &q);
-        let h = tcp.to_homogeneous();
-        check(
-            name,
-            "T_tcp",
-            &row_major(&DMatrix::from_column_slice(4, 4, h.as_slice())),
-            &row_major(&mat(&c["T_tcp"])),
-        );
-        let hf = data.flange.to_homogeneous();
-        check(
-            name,
-            "T_flange",
-            &row_major(&DMatrix::from_column_slice(4, 4, hf.as_slice())),
-            &row_major(&mat(&c["T_flange"])),
-        );
+        matrix("T_tcp", 4, 4, tcp.to_homogeneous().as_slice());
+        matrix("T_flange", 4, 4, data.flange.to_homogeneous().as_slice());
 
         let j = tcp_jacobian(&model, &mut data, &q);
-        check(
-            name,
-            "J_tcp",
-            &row_major(&DMatrix::from_column_slice(6, 7, j.as_slice())),
-            &row_major(&mat(&c["J_tcp"])),
-        );
+        matrix("J_tcp", 6, 7, j.as_slice());
 
         let jd = tcp_jdot_qdot(&model, &mut data, &q, &qd);
-        let theirs: Vec<f64> = c["Jdot_qd_tcp"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap())
-            .collect();
-        check(name, "Jdot_qd_tcp", jd.as_slice(), &theirs);
+        vector("Jdot_qd_tcp", jd.as_slice());
 
         let k = tcp_kinematics(&model, &mut data, &q, &qd);
         check(
@@ -112,37 +109,18 @@ fn every_golden_case_matches_pinocchio() {
         );
 
         let b = crba(&model, &mut data, &q);
-        check(
-            name,
-            "M",
-            &row_major(&DMatrix::from_column_slice(7, 7, b.as_slice())),
-            &row_major(&mat(&c["M"])),
-        );
-        check(
-            name,
-            "g",
-            gravity(&model, &mut data, &q).as_slice(),
-            vec7(&c["g"]).as_slice(),
-        );
-        check(
-            name,
+        matrix("M", 7, 7, b.as_slice());
+        vector("g", gravity(&model, &mut data, &q).as_slice());
+        vector(
             "n",
             nonlinear_effects(&model, &mut data, &q, &qd).as_slice(),
-            vec7(&c["n"]).as_slice(),
         );
-        check(
-            name,
+        vector(
             "tau_rnea",
             rnea(&model, &mut data, &q, &qd, &qdd).as_slice(),
-            vec7(&c["tau_rnea"]).as_slice(),
         );
         let qdd0 = forward_dynamics(&model, &mut data, &q, &qd, &Vector7::zeros()).unwrap();
-        check(
-            name,
-            "qdd_aba_zero_torque",
-            qdd0.as_slice(),
-            vec7(&c["qdd_aba_zero_torque"]).as_slice(),
-        );
+        vector("qdd_aba_zero_torque", qdd0.as_slice());
         check(
             name,
             "kinetic_energy",
@@ -155,12 +133,7 @@ fn every_golden_case_matches_pinocchio() {
             &[potential_energy(&model, &mut data, &q)],
             &[c["potential_energy"].as_f64().unwrap()],
         );
-        check(
-            name,
-            "tau_friction",
-            friction_torque(&model, &qd).as_slice(),
-            vec7(&c["tau_friction"]).as_slice(),
-        );
+        vector("tau_friction", friction_torque(&model, &qd).as_slice());
     }
 }
 
