@@ -230,6 +230,16 @@ fn integrator_run_with(horizon: usize, delta: f64, sd0: f64) -> (f64, f64) {
     (worst, sd)
 }
 
+/// A double-integrator run (worst |q̇_1|, final ṡ) kept |q̇_1| ≤ 1 and ended at ṡ = `end`, the most the limit
+/// allows. The limit is checked at points one tick of travel apart: between them it may be passed by a hair.
+fn assert_held_to_the_limit((worst, end_speed): (f64, f64), end: f64, what: &str) {
+    assert!(worst <= 1.0 + 1e-4, "{what}: |q̇_1| reached {worst} > 1");
+    assert!(
+        (end_speed - end).abs() < 1e-3,
+        "{what}: final ṡ {end_speed}, the limit allows {end}"
+    );
+}
+
 #[test]
 fn the_look_ahead_brakes_a_double_integrator_in_time_for_a_velocity_limit() {
     // Braking 0.9 -> 0.25 at s̈ = −10 takes (0.81 − 0.0625)/20 = 0.037 of path, about 45 ticks at this
@@ -239,28 +249,11 @@ fn the_look_ahead_brakes_a_double_integrator_in_time_for_a_velocity_limit() {
         short > 1.3,
         "a 10-tick horizon should run into the limit, reached {short}"
     );
-    // The limit is checked at points one tick of travel apart: between them it may be passed by a hair.
-    let (long, end_speed) = integrator_run(80);
-    assert!(
-        long <= 1.0 + 1e-4,
-        "an 80-tick horizon reached |q̇_1| = {long} > 1"
-    );
-    // And it brakes no more than it must: ṡ rides the limit 0.25 at the end.
-    assert!(
-        (end_speed - 0.25).abs() < 1e-3,
-        "final ṡ {end_speed}, the limit allows 0.25"
-    );
+    // A long enough one keeps the limit, and brakes no more than it must: ṡ rides the limit 0.25 at the end.
+    assert_held_to_the_limit(integrator_run(80), 0.25, "an 80-tick horizon");
     // A measured velocity 0.2 above the path's (the arm off the joint path), from ṡ = 0.7 (|q̇_1| = 0.9): the
     // room is 0.8, so ṡ rises to 0.8 and ends at 0.8 / 4 = 0.2.
-    let (worst, end_speed) = integrator_run_with(80, 0.2, 0.7);
-    assert!(
-        worst <= 1.0 + 1e-4,
-        "with a discrepancy |q̇_1| reached {worst}"
-    );
-    assert!(
-        (end_speed - 0.2).abs() < 1e-3,
-        "final ṡ {end_speed}, the room allows 0.2"
-    );
+    assert_held_to_the_limit(integrator_run_with(80, 0.2, 0.7), 0.2, "with a discrepancy");
 }
 
 #[test]
