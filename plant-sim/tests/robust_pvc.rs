@@ -68,6 +68,29 @@ fn assert_passes(o: &RunOutcome, rmse_max: f64, what: &str) {
     assert!(m.dp <= 0.40, "{what}: dP {}", m.dp);
 }
 
+/// The paper's law with Controller 3 at k_γ = 12 ends more than `rmse_min` mm (RMSE) off the path: this must
+/// keep failing where the robust PVC is shown to pass, or that shows nothing.
+fn assert_paper_pvc_leaves_the_path(
+    plan: &Arc<Plan>,
+    plant: &PlantConfig,
+    rmse_min: f64,
+    what: &str,
+) {
+    let o = go(
+        plan,
+        Nullspace::JointPath,
+        PvcMode::Paper,
+        12.0,
+        plant,
+        false,
+    );
+    assert!(
+        o.metrics.rmse_pos_mm > rmse_min,
+        "paper PVC, {what}, k_gamma 12: RMSE {} mm",
+        o.metrics.rmse_pos_mm
+    );
+}
+
 #[test]
 fn exact_model_passes_for_every_k_gamma_with_the_robust_pvc_without_a_margin() {
     let plan = exact_plan();
@@ -79,20 +102,8 @@ fn exact_model_passes_for_every_k_gamma_with_the_robust_pvc_without_a_margin() {
         }
     }
     // The paper's law leaves the profile at the same k_γ of Controller 3 (Table I), which is why the
-    // robust mode exists: this must keep failing, or the test above shows nothing.
-    let o = go(
-        &plan,
-        Nullspace::JointPath,
-        PvcMode::Paper,
-        12.0,
-        &PlantConfig::default(),
-        false,
-    );
-    assert!(
-        o.metrics.rmse_pos_mm > 10.0,
-        "paper PVC, exact model, C3, k_gamma 12: RMSE {} mm",
-        o.metrics.rmse_pos_mm
-    );
+    // robust mode exists.
+    assert_paper_pvc_leaves_the_path(&plan, &PlantConfig::default(), 10.0, "exact model, C3");
 }
 
 #[test]
@@ -109,19 +120,7 @@ fn an_unmodelled_franka_hand_keeps_controllers_2_and_3_on_the_path_with_the_robu
         }
     }
     // The paper's law with the hand: far off the path (the report: RMSE 77-197 mm).
-    let o = go(
-        &plan,
-        Nullspace::JointPath,
-        PvcMode::Paper,
-        12.0,
-        &plant,
-        false,
-    );
-    assert!(
-        o.metrics.rmse_pos_mm > 20.0,
-        "paper PVC with the hand: RMSE {} mm",
-        o.metrics.rmse_pos_mm
-    );
+    assert_paper_pvc_leaves_the_path(&plan, &plant, 20.0, "with the hand, C3");
 }
 
 #[test]
