@@ -1,13 +1,25 @@
 //! With no model error at all, Controller 3 + PVC tracks the circle closely (issue 4 acceptance).
 
 use std::sync::Arc;
-use tspvc_controller::config::Nullspace;
+use tspvc_controller::config::{ControllerConfig, Nullspace};
 use tspvc_controller::model::Model;
 use tspvc_controller::paper;
 use tspvc_controller::plan::{Plan, PlanConfig};
 use tspvc_plant_sim::plant::PlantConfig;
-use tspvc_plant_sim::run::{run, RunLimits};
+use tspvc_plant_sim::run::{run, RunLimits, RunMetrics};
 use tspvc_plant_sim::tune::tune;
+
+/// The metrics of a closed-loop run of `plan` (default limits, nothing recorded).
+fn metrics_of(
+    plan: &Arc<Plan>,
+    nominal: &Model,
+    cfg: &ControllerConfig,
+    plant: &PlantConfig,
+) -> RunMetrics {
+    run(plan, nominal, cfg, plant, &RunLimits::default(), false)
+        .unwrap()
+        .metrics
+}
 
 #[test]
 fn controller_3_with_pvc_and_an_exact_model_tracks_within_a_millimetre() {
@@ -25,16 +37,12 @@ fn controller_3_with_pvc_and_an_exact_model_tracks_within_a_millimetre() {
     )
     .unwrap();
     let k = t.k_gamma.expect("some k_gamma removes the violations");
-    let r = run(
+    let m = metrics_of(
         &plan,
         &nominal,
         &paper::controller_config(Nullspace::JointPath, true, Some(k)),
         &plant,
-        &RunLimits::default(),
-        false,
-    )
-    .unwrap();
-    let m = r.metrics;
+    );
     assert!(m.completed);
     assert_eq!(m.torque_violation_ticks, 0);
     assert!(
@@ -49,7 +57,7 @@ fn controller_3_with_pvc_and_an_exact_model_tracks_within_a_millimetre() {
 fn the_secant_feedforward_keeps_t_on_t_nom_where_the_pointwise_one_drifts() {
     // Without PVC, a 1 ms zero-order hold of s̈_r(s) lags the profile when a tick spans several TOPP cells;
     // the secant feedforward (the default) removes the drift.
-    use tspvc_controller::config::{ControllerConfig, Feedforward};
+    use tspvc_controller::config::Feedforward;
     let nominal = Model::panda();
     let plan = Arc::new(paper::plan(&nominal, PlanConfig::default()).unwrap());
     let t = |ff: Feedforward| {
@@ -57,17 +65,9 @@ fn the_secant_feedforward_keeps_t_on_t_nom_where_the_pointwise_one_drifts() {
             feedforward: ff,
             ..paper::controller_config(Nullspace::JointPath, false, None)
         };
-        let r = run(
-            &plan,
-            &nominal,
-            &cfg,
-            &PlantConfig::default(),
-            &RunLimits::default(),
-            false,
-        )
-        .unwrap();
-        assert!(r.metrics.completed);
-        r.metrics.dp
+        let m = metrics_of(&plan, &nominal, &cfg, &PlantConfig::default());
+        assert!(m.completed);
+        m.dp
     };
     let (secant, pointwise) = (t(Feedforward::Secant), t(Feedforward::Pointwise));
     assert!(secant.abs() < 0.005, "secant: dP = {secant}");
@@ -93,16 +93,12 @@ fn on_an_exact_model_a_small_torque_margin_in_the_plan_lets_the_papers_k_gamma_t
             )
             .unwrap(),
         );
-        let m = run(
+        let m = metrics_of(
             &plan,
             &nominal,
             &paper::controller_config(controller, true, Some(k_gamma)),
             &PlantConfig::default(),
-            &RunLimits::default(),
-            false,
-        )
-        .unwrap()
-        .metrics;
+        );
         (m, plan.t_nom())
     };
     let c3 = |margin: f64| exact_run(Nullspace::JointPath, 12.0, margin);
