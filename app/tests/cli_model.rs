@@ -1,5 +1,6 @@
 //! `tspvc model`: JSON output against the library, and every bad input's error and exit code.
 
+use std::path::PathBuf;
 use std::process::Command;
 use tspvc_controller::model::*;
 
@@ -274,12 +275,19 @@ fn a_setup_file_is_layered_under_the_flags() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-#[test]
-fn a_urdf_model_file_gives_the_same_arm_as_the_bundled_model() {
-    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_model_urdf");
+/// A fresh folder `name` in the target's scratch space with the bundled Panda written into it as URDF: the
+/// folder and the file.
+fn panda_urdf_in(name: &str) -> (PathBuf, PathBuf) {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("panda_dh.urdf");
     std::fs::write(&file, urdf::to_urdf(&Model::panda())).unwrap();
+    (dir, file)
+}
+
+#[test]
+fn a_urdf_model_file_gives_the_same_arm_as_the_bundled_model() {
+    let (dir, file) = panda_urdf_in("cli_model_urdf");
     let q = "0.1,-0.3,0.2,-2.2,0.1,2.0,0.7";
     let dq = "0.3,0.2,-0.4,0.5,-0.1,0.2,0.6";
     let run = |model: Option<&str>| {
@@ -316,10 +324,7 @@ fn a_urdf_model_file_gives_the_same_arm_as_the_bundled_model() {
 
 #[test]
 fn the_urdf_flags_pick_the_tcp_and_the_chain_and_refuse_a_toml_model() {
-    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_urdf_flags");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("panda_dh.urdf");
-    std::fs::write(&file, urdf::to_urdf(&Model::panda())).unwrap();
+    let (dir, file) = panda_urdf_in("cli_urdf_flags");
     let file = file.to_str().unwrap();
     let t_nom = |args: &[&str]| -> (i32, Option<f64>, String) {
         let out = dir.join("plan.json");
