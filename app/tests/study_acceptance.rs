@@ -134,43 +134,54 @@ fn findings_are_computed_from_the_numbers() {
     }
 }
 
+/// Every one of `keys` is in `v` (the `what` of the message).
+fn assert_has_keys(v: &serde_json::Value, what: &str, keys: &[&str]) {
+    for k in keys {
+        assert!(v.get(k).is_some(), "{what} key {k}");
+    }
+}
+
 #[test]
 fn study_json_has_the_documented_shape() {
     let v = serde_json::to_value(study()).unwrap();
     let sc = &v["scenarios"][0];
-    for k in [
-        "name",
-        "model_length_scale",
-        "plant_mass_scale",
-        "T_nom",
-        "runs",
-    ] {
-        assert!(sc.get(k).is_some(), "scenario key {k}");
-    }
+    assert_has_keys(
+        sc,
+        "scenario",
+        &[
+            "name",
+            "model_length_scale",
+            "plant_mass_scale",
+            "T_nom",
+            "runs",
+        ],
+    );
     let r = &sc["runs"][0];
-    for k in [
-        "controller",
-        "pvc",
-        "k_gamma",
-        "alpha",
-        "K_q",
-        "D_q",
-        "completed",
-        "T",
-        "dP",
-        "rmse_pos_mm",
-        "rmse_angle_rad",
-        "emax_pos_mm",
-        "emax_angle_rad",
-        "torque_violation_ticks",
-        "max_torque_excess_Nm",
-        "infeasible_ticks",
-        "min_gamma",
-        "velocity_limit_ticks",
-        "ticks",
-    ] {
-        assert!(r.get(k).is_some(), "run key {k}");
-    }
+    assert_has_keys(
+        r,
+        "run",
+        &[
+            "controller",
+            "pvc",
+            "k_gamma",
+            "alpha",
+            "K_q",
+            "D_q",
+            "completed",
+            "T",
+            "dP",
+            "rmse_pos_mm",
+            "rmse_angle_rad",
+            "emax_pos_mm",
+            "emax_angle_rad",
+            "torque_violation_ticks",
+            "max_torque_excess_Nm",
+            "infeasible_ticks",
+            "min_gamma",
+            "velocity_limit_ticks",
+            "ticks",
+        ],
+    );
     assert_eq!(sc["runs"].as_array().unwrap().len(), 6);
     assert_eq!(
         v["lookahead_ticks"],
