@@ -26,24 +26,31 @@ pub fn parse_variables(xml: &str) -> Vec<Var> {
     try_parse_variables(xml).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// An unpacked and loaded FMU (the host's, with panicking look-ups; `instantiate_with`, the call with
-/// wrong arguments on purpose, is the host's).
-pub struct Fmu(pub HostFmu);
+/// One of the host's values with the panicking methods a test wants added; it dereferences to the host's
+/// value for all the others.
+pub struct Panicking<T>(pub T);
 
-impl Deref for Fmu {
-    type Target = HostFmu;
-    fn deref(&self) -> &HostFmu {
+impl<T> Deref for Panicking<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
         &self.0
     }
 }
 
+/// An unpacked and loaded FMU (the host's, with panicking look-ups; `instantiate_with`, the call with
+/// wrong arguments on purpose, is the host's).
+pub type Fmu = Panicking<HostFmu>;
+
+/// One instance (the host's, with panicking typed gets); freed on drop.
+pub type Instance = Panicking<HostInstance>;
+
 impl Fmu {
     pub fn load(fmu: &Path) -> Result<Fmu, HostError> {
-        HostFmu::load(fmu).map(Fmu)
+        HostFmu::load(fmu).map(Panicking)
     }
 
     pub fn load_unpacked(dir: PathBuf) -> Result<Fmu, HostError> {
-        HostFmu::load_unpacked(dir).map(Fmu)
+        HostFmu::load_unpacked(dir).map(Panicking)
     }
 
     pub fn var(&self, name: &str) -> &Var {
@@ -61,7 +68,7 @@ impl Fmu {
 
     /// An instance with the FMU's own GUID and resources.
     pub fn instantiate(&self, name: &str, logging_on: bool) -> Instance {
-        Instance(must(self.0.instantiate(name, logging_on)))
+        Panicking(must(self.0.instantiate(name, logging_on)))
     }
 
     /// An instance set up at t = 0 without a stop time and in initialization mode (no logging).
@@ -70,16 +77,6 @@ impl Fmu {
         assert_eq!(c.setup(0.0, None), OK, "{name}: setup");
         assert_eq!(c.enter_init(), OK, "{name}: enter initialization mode");
         c
-    }
-}
-
-/// One instance (the host's, with panicking typed gets); freed on drop.
-pub struct Instance(pub HostInstance);
-
-impl Deref for Instance {
-    type Target = HostInstance;
-    fn deref(&self) -> &HostInstance {
-        &self.0
     }
 }
 
