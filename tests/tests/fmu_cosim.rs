@@ -9,7 +9,7 @@
 
 use std::ffi::CStr;
 use tspvc_controller::model::NJ;
-use tspvc_tests::host::{Fmu, FUNCTIONS, OK, WARNING};
+use tspvc_tests::host::{Fmu, Instance, FUNCTIONS, OK, WARNING};
 use tspvc_tests::paths::{fmu, CONTROLLER, PLANT};
 use tspvc_tests::reference::*;
 
@@ -17,6 +17,14 @@ const TOL: f64 = 1e-9;
 
 fn load(id: &str) -> Fmu {
     Fmu::load(&fmu(id)).unwrap_or_else(|e| panic!("{id}: {e}"))
+}
+
+/// max |a_i − b_i|.
+fn largest_difference(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -271,11 +279,7 @@ fn the_plant_takes_any_step_size() {
     assert_eq!(b.do_step(0.0, 1e-3), OK);
     assert_eq!(b.do_step(1e-3, 1e-3), OK);
     let (qa, qb) = (a.reals("q", NJ), b.reals("q", NJ));
-    let d = qa
-        .iter()
-        .zip(&qb)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
+    let d = largest_difference(&qa, &qb);
     assert!(d < 1e-15, "{d:e}");
     assert_eq!(a.reals("tau_applied", NJ), tau.to_vec());
     // Saturation: a torque beyond the limit is clipped in tau_applied.
@@ -288,27 +292,51 @@ fn the_plant_takes_any_step_size() {
     assert_eq!((ta[0], ta[6]), (87.0, -12.0));
 }
 
-/// Controller FMU with `set` against the plant FMU carrying `load` (mass, centre of mass) until s = 1: the
-/// number of ticks with `saturated`, after checking every `tau` against the Panda's limits.
-fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], payload: (f64, [f64; 3])) -> usize {
+/// The controller FMU with `set` against the plant FMU (at rest at the controller's q_start, `configure`d before
+/// its initialization), 1 ms steps, at most `ticks` of them: after each step, `each(c, p, t, tau)` with t at
+/// its start and the torque the plant was given says whether to stop. Whether it stopped.
+fn closed_loop(
+    set: &[(&str, &str)],
+    configure: impl FnOnce(&Fmu, &Instance),
+    ticks: usize,
+    mut each: impl FnMut(&Instance, &Instance, f64, &[f64; NJ]) -> bool,
+) -> bool {
     let (f, pf) = (load(CONTROLLER), load(PLANT));
     let c = init_controller_with(&f, "c", set);
     let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
     let p = pf.instantiate("p", false);
     assert_eq!(p.setup(0.0, None), OK);
     assert_eq!(p.set_real(&pf.vrs("q0", NJ), &q0), OK);
-    assert_eq!(p.set("payload_mass", &payload.0.to_string()), OK);
-    assert_eq!(p.set_real(&pf.vrs("payload_com", 3), &payload.1), OK);
+    configure(&pf, &p);
     assert_eq!(p.enter_init(), OK);
     assert_eq!(p.exit_init(), OK, "{:?}", p.last_error());
-    let lim = tspvc_controller::model::Model::panda().limits;
     let port = ControllerPort::new(&f);
     let (plant_out, plant_tau) = (measurement_vrs(&pf), pf.vrs("tau", NJ));
     let mut y = vec![0.0; MEASUREMENT_LEN];
-    let (mut t, h, mut saturated) = (0.0, 1e-3, 0);
-    for _ in 0..5000 {
+    let (mut t, h) = (0.0, 1e-3);
+    for _ in 0..ticks {
         assert_eq!(p.get_real_into(&plant_out, &mut y), OK);
         let tau = port.tick(&c, t, h, &y);
+        assert_eq!(p.set_real(&plant_tau, &tau), OK);
+        assert_eq!(p.do_step(t, h), OK, "{:?}", p.last_error());
+        if each(&c, &p, t, &tau) {
+            return true;
+        }
+        t += h;
+    }
+    false
+}
+
+/// Controller FMU with `set` against the plant FMU carrying `load` (mass, centre of mass) until s = 1: the
+/// number of ticks with `saturated`, after checking every `tau` against the Panda's limits.
+fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], payload: (f64, [f64; 3])) -> usize {
+    let lim = tspvc_controller::model::Model::panda().limits;
+    let mut saturated = 0;
+    let configure = |pf: &Fmu, p: &Instance| {
+        assert_eq!(p.set("payload_mass", &payload.0.to_string()), OK);
+        assert_eq!(p.set_real(&pf.vrs("payload_com", 3), &payload.1), OK);
+    };
+    let reached_the_end = closed_loop(set, configure, 5000, |c, _, t, tau| {
         for (i, v) in tau.iter().enumerate() {
             assert!(
                 *v >= lim.tau_min[i] && *v <= lim.tau_max[i],
@@ -317,14 +345,10 @@ fn saturated_ticks_against_a_loaded_plant(set: &[(&str, &str)], payload: (f64, [
             );
         }
         saturated += c.boolean("saturated") as usize;
-        assert_eq!(p.set_real(&plant_tau, &tau), OK);
-        assert_eq!(p.do_step(t, h), OK, "{:?}", p.last_error());
-        t += h;
-        if c.integer("phase") == 2 {
-            return saturated;
-        }
-    }
-    panic!("s did not reach 1 with {set:?}");
+        c.integer("phase") == 2
+    });
+    assert!(reached_the_end, "s did not reach 1 with {set:?}");
+    saturated
 }
 
 #[test]
@@ -451,45 +475,21 @@ fn the_plant_fmu_limits_the_torque_rate_and_stops_on_a_velocity_limit() {
 /// Controller FMU with `set` against the plant FMU with its torque-rate limiter, 1500 steps: the largest
 /// change of the controller's `tau` from one step to the next (N m), and the plant's `tau_applied` changes.
 fn largest_torque_step(set: &[(&str, &str)]) -> (f64, f64) {
-    let (f, pf) = (load(CONTROLLER), load(PLANT));
-    let c = init_controller_with(&f, "c", set);
-    let q0: [f64; NJ] = c.reals("q_start", NJ).try_into().unwrap();
-    let p = pf.instantiate("p", false);
-    assert_eq!(p.setup(0.0, None), OK);
-    assert_eq!(p.set_real(&pf.vrs("q0", NJ), &q0), OK);
-    assert_eq!(p.set("torque_rate_limit", "true"), OK);
-    assert_eq!(p.enter_init(), OK);
-    assert_eq!(p.exit_init(), OK, "{:?}", p.last_error());
-    let port = ControllerPort::new(&f);
-    let (plant_out, plant_tau) = (measurement_vrs(&pf), pf.vrs("tau", NJ));
-    let mut y = vec![0.0; MEASUREMENT_LEN];
-    let (mut t, h) = (0.0, 1e-3);
     let (mut prev, mut prev_applied): (Option<Vec<f64>>, Option<Vec<f64>>) = (None, None);
     let (mut worst, mut worst_applied) = (0.0f64, 0.0f64);
-    for _ in 0..1500 {
-        assert_eq!(p.get_real_into(&plant_out, &mut y), OK);
-        let tau = port.tick(&c, t, h, &y);
+    let configure = |_: &Fmu, p: &Instance| assert_eq!(p.set("torque_rate_limit", "true"), OK);
+    closed_loop(set, configure, 1500, |_, p, _, tau| {
         if let Some(pv) = &prev {
-            worst = pv
-                .iter()
-                .zip(&tau)
-                .map(|(a, b)| (a - b).abs())
-                .fold(worst, f64::max);
+            worst = worst.max(largest_difference(pv, tau));
         }
         prev = Some(tau.to_vec());
-        assert_eq!(p.set_real(&plant_tau, &tau), OK);
-        assert_eq!(p.do_step(t, h), OK, "{:?}", p.last_error());
         let applied = p.reals("tau_applied", NJ);
         if let Some(pa) = &prev_applied {
-            worst_applied = pa
-                .iter()
-                .zip(&applied)
-                .map(|(a, b)| (a - b).abs())
-                .fold(worst_applied, f64::max);
+            worst_applied = worst_applied.max(largest_difference(pa, &applied));
         }
         prev_applied = Some(applied);
-        t += h;
-    }
+        false
+    });
     (worst, worst_applied)
 }
 
