@@ -5,6 +5,7 @@
 mod common;
 
 use common::*;
+use serde_json::Value;
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -34,6 +35,28 @@ fn on_the_path(
         c.stderr()
     );
     (p, c)
+}
+
+/// A plant with `plant_args` and a controller with `controller_args` on `port`, both with 20 s timeouts, the
+/// controller run to a successful exit: `(plant, controller, the controller's report)`.
+fn run_to_the_end(
+    dir: &Path,
+    port: u16,
+    plant_args: &[&str],
+    controller_args: &[&str],
+) -> (Node, Node, Value) {
+    let p = plant(
+        dir,
+        port,
+        &[plant_args, &["--command-timeout-ms", "20000"]].concat(),
+    );
+    let mut c = controller(
+        dir,
+        port,
+        &[controller_args, &["--state-timeout-ms", "20000"]].concat(),
+    );
+    let r = c.success_report(LONG);
+    (p, c, r)
 }
 
 /// The number after `"key":` in JSON text, parsed by Rust (correctly rounded: the bits the writer had).
@@ -129,9 +152,7 @@ fn lockstep_run_is_bit_identical_to_the_in_process_run() {
         &["--ticks-out", tp, "--state-timeout-ms", "20000"],
     );
     let (_, reference) = reference();
-    let status = c.wait(LONG);
-    assert!(status.success(), "controller failed:\n{}", c.stderr());
-    let report = c.json();
+    let report = c.success_report(LONG);
     assert_eq!(report["start"], "reset", "{report}");
     assert!(report["aborted"].is_null(), "{report}");
 
@@ -242,9 +263,7 @@ fn controller_started_before_the_plant_finds_it_and_completes() {
         c.stderr()
     );
     let mut p = plant(&dir, port, &["--command-timeout-ms", "20000"]);
-    let status = c.wait(LONG);
-    assert!(status.success(), "controller:\n{}", c.stderr());
-    let r = c.json();
+    let r = c.success_report(LONG);
     assert_eq!(r["start"], "reset");
     assert_eq!(r["metrics"]["completed"], true, "{r}");
     assert!(p.stop().success());
@@ -254,16 +273,7 @@ fn controller_started_before_the_plant_finds_it_and_completes() {
 #[test]
 fn plant_that_refuses_reset_gets_the_approach_move_then_the_path() {
     let dir = scratch("refuse_reset");
-    let port = 17103;
-    let mut p = plant(
-        &dir,
-        port,
-        &["--refuse-reset", "--command-timeout-ms", "20000"],
-    );
-    let mut c = controller(&dir, port, &["--state-timeout-ms", "20000"]);
-    let status = c.wait(LONG);
-    assert!(status.success(), "controller:\n{}", c.stderr());
-    let r = c.json();
+    let (mut p, c, r) = run_to_the_end(&dir, 17103, &["--refuse-reset"], &[]);
     assert_eq!(r["start"], "refused", "{r}");
     let ap = &r["approach"];
     assert!(ap["duration"].as_f64().unwrap() >= 1.0, "{ap}");
@@ -290,17 +300,21 @@ fn plant_that_refuses_reset_gets_the_approach_move_then_the_path() {
     );
 }
 
-#[test]
-fn killing_the_controller_mid_run_triggers_the_plant_safe_command() {
-    let dir = scratch("kill_controller");
-    let port = 17104;
-    let (mut p, mut c) = on_the_path(
-        &dir,
+/// The nodes of `test` on `port` with these timeouts (ms), 300 ms along a path of 600 s: `(plant, controller)`.
+fn mid_run(test: &str, port: u16, command_timeout: &str, state_timeout: &str) -> (Node, Node) {
+    let nodes = on_the_path(
+        &scratch(test),
         port,
-        &["--command-timeout-ms", "100"],
-        &["--duration", "600", "--state-timeout-ms", "20000"],
+        &["--command-timeout-ms", command_timeout],
+        &["--duration", "600", "--state-timeout-ms", state_timeout],
     );
     std::thread::sleep(Duration::from_millis(300));
+    nodes
+}
+
+#[test]
+fn killing_the_controller_mid_run_triggers_the_plant_safe_command() {
+    let (mut p, mut c) = mid_run("kill_controller", 17104, "100", "20000");
     assert!(
         c.try_status().is_none(),
         "the controller ended early:\n{}",
@@ -322,15 +336,7 @@ fn killing_the_controller_mid_run_triggers_the_plant_safe_command() {
 
 #[test]
 fn killing_the_plant_makes_the_controller_report_stale_state() {
-    let dir = scratch("kill_plant");
-    let port = 17105;
-    let (mut p, mut c) = on_the_path(
-        &dir,
-        port,
-        &["--command-timeout-ms", "20000"],
-        &["--duration", "600", "--state-timeout-ms", "300"],
-    );
-    std::thread::sleep(Duration::from_millis(300));
+    let (mut p, mut c) = mid_run("kill_plant", 17105, "20000", "300");
     p.kill();
     let status = c.wait(Duration::from_secs(30));
     assert_eq!(status.code(), Some(3), "controller:\n{}", c.stderr());
@@ -383,12 +389,7 @@ fn garbage_on_the_command_and_state_keys_is_dropped_and_counted() {
         &[0u8, 1, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 5, 0, 0, 0],
     ];
     for g in garbage {
-        s.put("tspvc/panda/effort_command", g.to_vec())
-            .wait()
-            .unwrap();
-        s.put("tspvc/panda/joint_states", g.to_vec())
-            .wait()
-            .unwrap();
+        put_on_the_command_and_state_keys(&s, g);
     }
     // A well-formed command with seven torques but for no state the plant published.
     let bogus = JointState {
@@ -402,9 +403,8 @@ fn garbage_on_the_command_and_state_keys_is_dropped_and_counted() {
     drop(js);
     drop(diag);
     s.close().wait().unwrap();
-    let status = c.wait(LONG);
-    assert!(status.success(), "the run goes on:\n{}", c.stderr());
-    let r = c.json();
+    // The run goes on.
+    let r = c.success_report(LONG);
     assert!(r["aborted"].is_null(), "{r}");
     assert!(counter(&r, "malformed") >= 4, "{r}");
     assert!(
@@ -421,16 +421,7 @@ fn garbage_on_the_command_and_state_keys_is_dropped_and_counted() {
 #[test]
 fn plant_without_a_reset_service_gets_the_approach_move_then_the_path() {
     let dir = scratch("no_reset_service");
-    let port = 17107;
-    let mut p = plant(
-        &dir,
-        port,
-        &["--no-reset-service", "--command-timeout-ms", "20000"],
-    );
-    let mut c = controller(&dir, port, &["--state-timeout-ms", "20000"]);
-    let status = c.wait(LONG);
-    assert!(status.success(), "controller:\n{}", c.stderr());
-    let r = c.json();
+    let (mut p, _, r) = run_to_the_end(&dir, 17107, &["--no-reset-service"], &[]);
     assert_eq!(r["start"], "no_reset_service", "{r}");
     assert!(r["approach"]["ticks"].as_u64().unwrap() > 1000, "{r}");
     assert_eq!(r["metrics"]["completed"], true, "{r}");
@@ -469,39 +460,26 @@ fn fmu_controller_commands_the_torques_of_the_built_in_controller_on_every_tick(
     );
     let mut pf = plant(&dir.join("fmu"), port_f, &["--command-timeout-ms", "20000"]);
     std::thread::sleep(Duration::from_millis(300));
-    let (tb, tf) = (dir.join("builtin/ticks.csv"), dir.join("fmu/ticks.csv"));
-    let mut cb = controller(
-        &dir.join("builtin"),
-        port_b,
-        &[
+    // Each controller writes its ticks beside its plant's files.
+    let ticks = |sub: &str| dir.join(sub).join("ticks.csv");
+    let start_controller = |sub: &str, port: u16, extra: &[&str]| {
+        let t = ticks(sub);
+        let args = [
             "--ticks-out",
-            tb.to_str().unwrap(),
+            t.to_str().unwrap(),
             "--state-timeout-ms",
             "20000",
-        ],
-    );
-    let mut cf = controller(
-        &dir.join("fmu"),
-        port_f,
-        &[
-            "--ticks-out",
-            tf.to_str().unwrap(),
-            "--state-timeout-ms",
-            "20000",
-            "--fmu",
-            fmu.to_str().unwrap(),
-        ],
-    );
-    for c in [&mut cb, &mut cf] {
-        let status = c.wait(LONG);
-        assert!(status.success(), "controller failed:\n{}", c.stderr());
-    }
+        ];
+        controller(&dir.join(sub), port, &[&args[..], extra].concat())
+    };
+    let mut cb = start_controller("builtin", port_b, &[]);
+    let mut cf = start_controller("fmu", port_f, &["--fmu", fmu.to_str().unwrap()]);
+    let (rb, rf) = (cb.success_report(LONG), cf.success_report(LONG));
     assert!(
         cf.stderr().contains("hosting the FMU"),
         "the FMU was not hosted:\n{}",
         cf.stderr()
     );
-    let (rb, rf) = (cb.json(), cf.json());
     for r in [&rb, &rf] {
         assert_eq!(r["start"], "reset", "{r}");
         assert!(r["aborted"].is_null(), "{r}");
@@ -513,7 +491,7 @@ fn fmu_controller_commands_the_torques_of_the_built_in_controller_on_every_tick(
         rb["t_nom"],
         rf["t_nom"]
     );
-    let (b, f) = (read_ticks(&tb), read_ticks(&tf));
+    let (b, f) = (read_ticks(&ticks("builtin")), read_ticks(&ticks("fmu")));
     assert_eq!(b.len(), f.len(), "number of path ticks");
     let mut worst = 0.0f64;
     for (k, (x, y)) in b.iter().zip(f.iter()).enumerate() {
@@ -605,34 +583,13 @@ fn both_nodes_run_an_arm_from_its_urdf_with_its_joint_names() {
     let arm = dir.join("arm.urdf");
     let arm = arm.to_str().unwrap();
     let q0 = q0.join(",");
-    let mut p = plant(
-        &dir,
-        port,
-        &[
-            "--model",
-            arm,
-            "--tcp-offset",
-            "0.1034",
-            "--q0",
-            &q0,
-            "--command-timeout-ms",
-            "20000",
-        ],
-    );
     let setup = dir.join("setup.toml");
-    let mut c = controller(
+    let (mut p, _, r) = run_to_the_end(
         &dir,
         port,
-        &[
-            "--config",
-            setup.to_str().unwrap(),
-            "--state-timeout-ms",
-            "20000",
-        ],
+        &["--model", arm, "--tcp-offset", "0.1034", "--q0", &q0],
+        &["--config", setup.to_str().unwrap()],
     );
-    let status = c.wait(LONG);
-    assert!(status.success(), "controller:\n{}", c.stderr());
-    let r = c.json();
     assert_eq!(r["metrics"]["completed"], true, "{r}");
     assert!(p.stop().success(), "plant:\n{}", p.stderr());
 }

@@ -39,12 +39,7 @@ fn inject(stop: &std::sync::atomic::AtomicBool) -> (u64, u64) {
             1 => b"\x00\x01\x00\x00\xff\xff\xff\xff",
             _ => b"not cdr at all",
         };
-        s.put("tspvc/panda/effort_command", g.to_vec())
-            .wait()
-            .unwrap();
-        s.put("tspvc/panda/joint_states", g.to_vec())
-            .wait()
-            .unwrap();
+        put_on_the_command_and_state_keys(&s, g);
         garbage += 1;
         // The newest state's stamp minus 1 ns: a command that answers no state.
         let mut last = None;

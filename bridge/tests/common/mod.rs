@@ -128,6 +128,18 @@ impl Node {
         }
     }
 
+    /// Waits for the exit (`timeout` at the most), which must be a success, and returns [`Node::json`].
+    pub fn success_report(&mut self, timeout: Duration) -> Value {
+        let status = self.wait(timeout);
+        assert!(
+            status.success(),
+            "{} exited with {status}:\n{}",
+            self.name,
+            self.stderr()
+        );
+        self.json()
+    }
+
     /// The last JSON line (plant, record) or the whole stdout (controller --json) as JSON.
     pub fn json(&self) -> Value {
         let out = self.stdout();
@@ -172,6 +184,14 @@ pub fn counter(v: &Value, name: &str) -> u64 {
     v["counters"][name]
         .as_u64()
         .unwrap_or_else(|| panic!("no counter {name} in {v}"))
+}
+
+/// Puts `garbage` on the command key and on the state key, as a stranger could.
+pub fn put_on_the_command_and_state_keys(s: &zenoh::Session, garbage: &[u8]) {
+    use zenoh::Wait;
+    for key in ["tspvc/panda/effort_command", "tspvc/panda/joint_states"] {
+        s.put(key, garbage.to_vec()).wait().unwrap();
+    }
 }
 
 /// A zenoh peer session of the test's own, connected to `endpoints`, listening nowhere, without scouting.
