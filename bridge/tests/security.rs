@@ -19,6 +19,8 @@ use zenoh::Wait;
 const LONG: Duration = Duration::from_secs(30);
 /// How long a blocked peer is given to receive something it must not.
 const QUIET: Duration = Duration::from_secs(3);
+/// How long a peer may take to learn of another's subscriber or queryable.
+const MATCHING: Duration = Duration::from_secs(10);
 
 fn tls_ep(port: u16) -> String {
     format!("tls/127.0.0.1:{port}")
@@ -181,15 +183,19 @@ fn query_reset(s: &zenoh::Session, selector: &str, payload: Vec<u8>) -> Vec<Resu
 /// Waits until a publisher of `s` on `key` sees a subscriber (so puts on it are sent).
 fn wait_matching(s: &zenoh::Session, key: &str) -> zenoh::pubsub::Publisher<'static> {
     let p = s.declare_publisher(key.to_owned()).wait().unwrap();
+    wait_until(&format!("no subscriber of {key} known"), MATCHING, || {
+        p.matching_status().wait().unwrap().matching()
+    });
+    p
+}
+
+/// Waits until `done()` holds, `within` at the most (`what` is the failure's message).
+fn wait_until(what: &str, within: Duration, done: impl Fn() -> bool) {
     let t0 = Instant::now();
-    while !p.matching_status().wait().unwrap().matching() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(10),
-            "no subscriber of {key} known"
-        );
+    while !done() {
+        assert!(t0.elapsed() < within, "{what}");
         std::thread::sleep(Duration::from_millis(20));
     }
-    p
 }
 
 #[test]
@@ -204,9 +210,7 @@ fn secured_lockstep_run_completes_and_the_recorder_records_it() {
     assert!(r.wait_for("recording", LONG), "{}", r.stderr());
     let words = format!("--connect {ep} --json");
     let mut ctl = node(&dir, &c, "controller", &words, &[]);
-    let status = ctl.wait(LONG);
-    assert!(status.success(), "controller:\n{}", ctl.stderr());
-    let rep = ctl.json();
+    let rep = ctl.success_report(LONG);
     assert_eq!(rep["metrics"]["completed"], true, "{rep}");
     assert!(rep["aborted"].is_null(), "{rep}");
     assert_eq!(counter(&rep, "malformed"), 0, "{rep}");
@@ -284,14 +288,9 @@ fn an_observer_can_neither_command_nor_reset_the_plant() {
     // the plant).
     let cmd = wait_matching(&obs, "tspvc/panda/effort_command");
     let querier = obs.declare_querier("tspvc/panda/reset").wait().unwrap();
-    let t0 = Instant::now();
-    while !querier.matching_status().wait().unwrap().matching() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(10),
-            "no reset queryable known"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until("no reset queryable known", MATCHING, || {
+        querier.matching_status().wait().unwrap().matching()
+    });
     for _ in 0..20 {
         let stamp = newest_state(&js).header.stamp;
         cmd.put(command(stamp)).wait().unwrap();
@@ -333,14 +332,11 @@ fn an_observer_can_neither_command_nor_reset_the_plant() {
         .put(command(newest_state(&js).header.stamp))
         .wait()
         .unwrap();
-    let t0 = Instant::now();
-    while counter(&newest_status(&st), "commands") == 0 {
-        assert!(
-            t0.elapsed() < Duration::from_secs(5),
-            "the controller's command was not applied"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until(
+        "the controller's command was not applied",
+        Duration::from_secs(5),
+        || counter(&newest_status(&st), "commands") > 0,
+    );
     let replies = query_reset(&ctl, "tspvc/panda/reset", reset_request(&start.position));
     assert_eq!(replies, [Ok(())], "the controller's reset");
     drop(ctl_cmd);
@@ -412,9 +408,7 @@ fn an_observer_cannot_feed_states_to_a_running_controller() {
     plant_cert.close().wait().unwrap();
     drop(bad_state);
     obs.close().wait().unwrap();
-    let status = ctl.wait(LONG);
-    assert!(status.success(), "controller:\n{}", ctl.stderr());
-    let rep = ctl.json();
+    let rep = ctl.success_report(LONG);
     assert!(rep["aborted"].is_null(), "{rep}");
     assert_eq!(counter(&rep, "malformed"), garbage.len() as u64, "{rep}");
     for k in ["out_of_sequence", "duplicates"] {
