@@ -119,24 +119,14 @@ def test_toppra_joint_torque_constraint_matches_our_plan(circle_plans, toppra_mo
 
     _sdd, sd, _K = h.solve_toppra([cons], path, s)
     ours = np.array(coef["sdot"])
-    smax = ours.max()
-    d_sdot = float(np.max(np.abs(sd - ours)) / smax)
-    t_ours = h.traversal_time(s, ours)
-    t_toppra = h.traversal_time(s, sd)
-    assert abs(t_ours - coef["T_nom"]) <= 1e-12 * t_ours
-    d_t = abs(t_toppra - t_ours) / t_ours
-    print(
-        f"\nPanda circle, JointTorqueConstraint + numpy RNEA, {scheme}: T_ours = {t_ours:.9f} s, "
-        f"T_toppra = {t_toppra:.9f} s, |ΔT|/T = {d_t:.2e}, max|Δṡ|/max ṡ = {d_sdot:.2e}"
-    )
-    assert d_sdot <= SDOT_TOL, f"{scheme}: max |Δṡ| = {d_sdot:.3e}·max ṡ > {SDOT_TOL}"
-    assert d_t <= T_TOL, f"{scheme}: |ΔT|/T = {d_t:.3e} > {T_TOL}"
+    label = f"Panda circle, JointTorqueConstraint + numpy RNEA, {scheme}"
+    h.assert_profiles_agree(s, ours, sd, coef["T_nom"], label, SDOT_TOL, T_TOL)
 
     # The same solve on our tabulated coefficients: the two toppra runs differ only by the coefficient
     # round-off, so they agree far more tightly than either agrees with us.
     Tab = h.make_tabulated_constraint_class()
     tab = Tab(s, coef["a"], coef["b"], coef["c"], coef["tau_min"], coef["tau_max"], h.scheme_type(scheme))
     _sdd2, sd_tab, _K2 = h.solve_toppra([tab], path, s)
-    d_own_tab = float(np.max(np.abs(sd - sd_tab)) / smax)
+    d_own_tab = float(np.max(np.abs(sd - sd_tab)) / ours.max())
     print(f"  toppra own constraint vs tabulated: max|Δṡ|/max ṡ = {d_own_tab:.2e}")
     assert d_own_tab <= 1e-9

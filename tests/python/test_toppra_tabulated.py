@@ -34,23 +34,12 @@ def _compare(s, sdot_ours, sdot_toppra, t_reported, label):
     assert ours[0] == 0.0 and ours[-1] == 0.0, label
     assert abs(theirs[0]) < 1e-12 and abs(theirs[-1]) < 1e-6, label
     assert np.all(ours[1:-1] > 0.0), f"{label}: our profile stops inside the path"
-    smax = ours.max()
-    d_sdot = float(np.max(np.abs(ours - theirs)) / smax)
-    t_ours = h.traversal_time(s, ours)
-    t_toppra = h.traversal_time(s, theirs)
     # Our own T (as written by the Rust code) is the formula applied to our ṡ.
-    assert abs(t_ours - t_reported) <= 1e-12 * t_ours, f"{label}: T {t_reported} vs formula {t_ours}"
-    d_t = abs(t_ours - t_toppra) / t_ours
-    print(
-        f"\n{label}: N = {len(s) - 1}, T_ours = {t_ours:.9f} s, T_toppra = {t_toppra:.9f} s, "
-        f"|ΔT|/T = {d_t:.2e}, max|Δṡ|/max ṡ = {d_sdot:.2e}"
-    )
-    assert d_sdot <= SDOT_TOL, f"{label}: max |Δṡ| = {d_sdot:.3e}·max ṡ > {SDOT_TOL}"
-    assert d_t <= T_TOL, f"{label}: |ΔT|/T = {d_t:.3e} > {T_TOL} (ours {t_ours}, toppra {t_toppra})"
+    d_sdot, d_t = h.assert_profiles_agree(s, ours, theirs, t_reported, label, SDOT_TOL, T_TOL)
     # toppra's forward pass shrinks each x_{i+1} by TINY = 1e-8 (reachability_algorithm.py), so its profile
     # lies below ours (by up to ~1e-7·max ṡ here); near a switch point the lower start can end up a few 1e-9
     # above. A systematic error of ours in either direction would break this one-sided check.
-    excess = float(np.max(theirs - ours) / smax)
+    excess = float(np.max(theirs - ours) / ours.max())
     assert excess <= 1e-8, f"{label}: toppra's ṡ exceeds ours by {excess:.2e}·max ṡ"
     return d_sdot, d_t
 

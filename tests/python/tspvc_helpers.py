@@ -368,6 +368,24 @@ def traversal_time(s, sdot) -> float:
     return float(np.sum(2.0 * np.diff(s) / (sdot[:-1] + sdot[1:])))
 
 
+def assert_profiles_agree(s, ours, theirs, t_reported, label, sdot_tol, t_tol):
+    """toppra's ṡ (`theirs`) against ours on the grid s, T by `traversal_time` for both: our reported T must be
+    that formula applied to our ṡ (to 1e-12), max |Δṡ|/max ṡ ≤ sdot_tol and |ΔT|/T ≤ t_tol. Prints both
+    measures and returns them: (max |Δṡ|/max ṡ, |ΔT|/T)."""
+    d_sdot = float(np.max(np.abs(ours - theirs)) / ours.max())
+    t_ours = traversal_time(s, ours)
+    t_toppra = traversal_time(s, theirs)
+    assert abs(t_ours - t_reported) <= 1e-12 * t_ours, f"{label}: T {t_reported} vs formula {t_ours}"
+    d_t = abs(t_ours - t_toppra) / t_ours
+    print(
+        f"\n{label}: N = {len(s) - 1}, T_ours = {t_ours:.9f} s, T_toppra = {t_toppra:.9f} s, "
+        f"|ΔT|/T = {d_t:.2e}, max|Δṡ|/max ṡ = {d_sdot:.2e}"
+    )
+    assert d_sdot <= sdot_tol, f"{label}: max |Δṡ| = {d_sdot:.3e}·max ṡ > {sdot_tol}"
+    assert d_t <= t_tol, f"{label}: |ΔT|/T = {d_t:.3e} > {t_tol} (ours {t_ours}, toppra {t_toppra})"
+    return d_sdot, d_t
+
+
 def make_tabulated_constraint_class():
     """The tabulated `toppra.constraint.LinearConstraint` (imported lazily so that this module loads without
     toppra)."""
