@@ -34,21 +34,6 @@ enum Command {
     Robustness(cli::robustness_cmd::RobustnessArgs),
 }
 
-/// The error and its causes on one line, leaving out a cause whose text the message already holds.
-fn one_line(e: &CliError) -> String {
-    let mut msg = e.to_string();
-    let mut cause = std::error::Error::source(e);
-    while let Some(c) = cause {
-        let text = c.to_string();
-        if !msg.contains(&text) {
-            msg.push_str(": ");
-            msg.push_str(&text);
-        }
-        cause = c.source();
-    }
-    msg.replace('\n', " ")
-}
-
 fn main() -> std::process::ExitCode {
     let args = match Cli::try_parse() {
         Ok(a) => a,
@@ -72,7 +57,7 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", one_line(&e));
+            eprintln!("error: {}", tspvc_cli::one_line(&e));
             std::process::ExitCode::from(e.exit_code())
         }
     }
