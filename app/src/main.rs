@@ -1,7 +1,7 @@
 //! `tspvc`: the command-line tool of the TS-PVC project.
 
 use clap::{Parser, Subcommand};
-use tspvc_app::cli::{self, CliError};
+use tspvc_app::cli;
 
 #[derive(Parser)]
 #[command(

@@ -23,9 +23,18 @@ pub const DEFAULT_RT_PRIORITY: i32 = 80;
 /// How long before a deadline the thread stops sleeping and spins.
 pub const SPIN: Duration = Duration::from_micros(60);
 
-/// The real-time options of a node (`--realtime`).
+/// The clock options of a node: lockstep or realtime, and the real-time thread of `--realtime`.
 #[derive(Clone, Debug, clap::Args)]
 pub struct RtArgs {
+    /// Lockstep (the default): the plant steps once per command that answers its state (deterministic); the
+    /// controller answers every state, a gap counted out of sequence.
+    #[arg(long, conflicts_with = "realtime")]
+    pub lockstep: bool,
+    /// Realtime: the plant steps every millisecond of wall clock, the latest command held; the controller
+    /// steps on the newest state, skipped states counted. The 1 kHz work runs on a real-time thread (see
+    /// --rt-priority, --cpu).
+    #[arg(long)]
+    pub realtime: bool,
     /// SCHED_FIFO priority of the 1 kHz thread (1-99; 0: normal scheduling). Where the process may not use
     /// SCHED_FIFO, a warning and normal scheduling.
     #[arg(long, default_value_t = DEFAULT_RT_PRIORITY, value_name = "1-99")]
@@ -38,6 +47,8 @@ pub struct RtArgs {
 impl Default for RtArgs {
     fn default() -> Self {
         RtArgs {
+            lockstep: false,
+            realtime: false,
             rt_priority: DEFAULT_RT_PRIORITY,
             cpu: None,
         }
@@ -533,7 +544,7 @@ mod tests {
         assert_eq!(check(&RtArgs::default()), Ok(()));
         assert!(check(&RtArgs {
             rt_priority: 120,
-            cpu: None
+            ..RtArgs::default()
         })
         .unwrap_err()
         .contains("--rt-priority"));

@@ -16,8 +16,7 @@ mod setup_seeds;
 mod text_fuzz;
 
 use nalgebra::{Matrix3, Vector3};
-use setup_seeds::{paper_setup, setup_fragments, CONTROLLER_ONLY};
-use std::path::Path;
+use setup_seeds::{paper_setup, read_setup, setup_fragments, CONTROLLER_ONLY};
 use text_fuzz::{fuzz, Outcome, CASES};
 use tspvc_controller::config::{ConfigError, ControllerConfig};
 use tspvc_controller::model::urdf::{self, UrdfOptions, UrdfOverlay};
@@ -45,18 +44,27 @@ fn rejection(named: bool, e: &(impl std::fmt::Display + std::fmt::Debug), kind: 
     }
 }
 
-/// A rejection of the model parsers.
+/// A rejection of a file parser whose error has `Parse { file, message }` and `Invalid { file, field,
+/// message }` variants (the model's and the path's): it names the file, says what, and names the field of
+/// a bad value.
+macro_rules! file_error {
+    ($e:expr, $error:ident, $kind:literal) => {{
+        let e = $e;
+        let named = match e {
+            $error::Parse { file, message } => says_what(file, None, message),
+            $error::Invalid {
+                file,
+                field,
+                message,
+            } => says_what(file, Some(field), message),
+            _ => false,
+        };
+        rejection(named, e, $kind)
+    }};
+}
+
 fn model_error(e: &ModelError) -> Outcome {
-    let named = match e {
-        ModelError::Parse { file, message } => says_what(file, None, message),
-        ModelError::Invalid {
-            file,
-            field,
-            message,
-        } => says_what(file, Some(field), message),
-        _ => false,
-    };
-    rejection(named, e, "model")
+    file_error!(e, ModelError, "model")
 }
 
 fn finite_vec(what: &str, v: &[f64]) -> Result<(), String> {
@@ -133,16 +141,7 @@ fn model_outcome(r: Result<Model, ModelError>) -> Outcome {
 }
 
 fn path_error(e: &PathError) -> Outcome {
-    let named = match e {
-        PathError::Parse { file, message } => says_what(file, None, message),
-        PathError::Invalid {
-            file,
-            field,
-            message,
-        } => says_what(file, Some(field), message),
-        _ => false,
-    };
-    rejection(named, e, "path")
+    file_error!(e, PathError, "path")
 }
 
 /// An accepted path is finite with a proper rotation at every s, its derivatives included.
@@ -330,21 +329,12 @@ to = [0.5, 0.2, 0.4]
 orientation = [{ axis = "x", deg = 180 }]
 orientation_to = [{ axis = "x", deg = 180 }, { axis = "z", rad = 0.5 }]
 "#;
-    let poses = r#"[path]
-type = "poses"
-[[path.pose]]
-position = [0.4, 0.0, 0.4]
-orientation = [{ axis = "x", deg = 180 }]
-[[path.pose]]
-position = [0.45, 0.1, 0.42]
-orientation = [{ axis = "x", deg = 170 }, { axis = "z", deg = 10 }]
-[[path.pose]]
-position = [0.5, 0.0, 0.45]
-orientation = { quat = [0.0, 1.0, 0.0, 0.0] }
-[[path.pose]]
-position = [0.45, -0.1, 0.4]
-orientation = { matrix = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]] }
-"#;
+    // The four poses of the path tests, and a fifth with a rotation matrix.
+    let poses = format!(
+        "{}[[path.pose]]\nposition = [0.4, 0.05, 0.4]\n\
+         orientation = {{ matrix = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]] }}\n",
+        include_str!("data/poses.toml")
+    );
     #[derive(serde::Serialize)]
     struct File {
         path: PathDescription,
@@ -357,7 +347,7 @@ orientation = { matrix = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]] }
         paper.to_owned(),
         xarm.to_owned(),
         line.to_owned(),
-        poses.to_owned(),
+        poses,
         serialised,
     ]
 }
@@ -595,22 +585,15 @@ fn the_path_file_parser_survives_any_input() {
 #[test]
 fn the_setup_file_parser_survives_any_input() {
     let panda = Model::panda();
-    let base = Path::new("/nonexistent/tspvc-fuzz");
     fuzz(
         "setup",
         &setup_seeds(),
         &setup_fragments(OWN_SETUP_FRAGMENTS),
         CASES,
         31,
-        &|text| {
-            let file = match SetupFile::parse::<NoTable, NoTable>(text, "fuzz.toml", Some(base)) {
-                Ok(f) => f,
-                Err(e) => return setup_error(&e),
-            };
-            match Setup::<NoTable, NoTable>::build(Some(&file), &Overrides::new()) {
-                Ok(s) => check_setup(&s, &panda),
-                Err(e) => setup_error(&e),
-            }
+        &|text| match read_setup::<NoTable, NoTable>(text) {
+            Ok(s) => check_setup(&s, &panda),
+            Err(e) => setup_error(&e),
         },
     );
 }

@@ -81,22 +81,7 @@ fn line_and_pose_list_paths_have_consistent_derivatives() {
     "#;
     let line = built_and_checked(text, "line.toml", 1e-7);
     assert!((line.eval(1.0).p - Vector3::new(0.5, 0.2, 0.4)).norm() < 1e-15);
-    let text = r#"
-        [path]
-        type = "poses"
-        [[path.pose]]
-        position = [0.4, 0.0, 0.4]
-        orientation = [{ axis = "x", deg = 180 }]
-        [[path.pose]]
-        position = [0.45, 0.1, 0.42]
-        orientation = [{ axis = "x", deg = 170 }, { axis = "z", deg = 10 }]
-        [[path.pose]]
-        position = [0.5, 0.0, 0.45]
-        orientation = { quat = [0.0, 1.0, 0.0, 0.0] }
-        [[path.pose]]
-        position = [0.45, -0.1, 0.4]
-        orientation = [{ axis = "x", deg = 190 }]
-    "#;
+    let text = include_str!("data/poses.toml");
     let poses = built_and_checked(text, "poses.toml", 1e-5);
     // Interpolates the given poses at the ends.
     assert!((poses.eval(0.0).p - Vector3::new(0.4, 0.0, 0.4)).norm() < 1e-14);

@@ -10,11 +10,10 @@ mod setup_seeds;
 #[path = "../../controller/tests/common/text_fuzz.rs"]
 mod text_fuzz;
 
-use setup_seeds::{paper_setup, setup_fragments, HAND};
-use std::path::Path;
+use setup_seeds::{paper_setup, read_setup, setup_fragments, HAND};
 use text_fuzz::{fuzz, Outcome, CASES};
 use tspvc_controller::model::{gravity, Data, Model};
-use tspvc_controller::setup::{Overrides, Setup, SetupError, SetupFile};
+use tspvc_controller::setup::{Setup, SetupError};
 use tspvc_plant_sim::plant::{Plant, PlantConfig, PlantError};
 use tspvc_plant_sim::run::RunLimits;
 
@@ -160,23 +159,15 @@ const OWN_FRAGMENTS: &[&str] = &[
 #[test]
 fn the_run_setup_file_survives_any_input() {
     let panda = Model::panda();
-    let base = Path::new("/nonexistent/tspvc-fuzz");
     fuzz(
         "run setup",
         &seeds(),
         &setup_fragments(OWN_FRAGMENTS),
         CASES,
         71,
-        &|text| {
-            let file =
-                match SetupFile::parse::<PlantConfig, RunLimits>(text, "fuzz.toml", Some(base)) {
-                    Ok(f) => f,
-                    Err(e) => return setup_error(&e),
-                };
-            match RunSetup::build(Some(&file), &Overrides::new()) {
-                Ok(s) => check(&s, &panda),
-                Err(e) => setup_error(&e),
-            }
+        &|text| match read_setup::<PlantConfig, RunLimits>(text) {
+            Ok(s) => check(&s, &panda),
+            Err(e) => setup_error(&e),
         },
     );
 }

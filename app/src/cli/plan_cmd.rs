@@ -12,7 +12,7 @@ use tspvc_controller::files;
 use tspvc_controller::model::{forward_kinematics, Data, Model, Vector7, NJ};
 use tspvc_controller::options::parse_name;
 use tspvc_controller::plan::Plan;
-use tspvc_controller::setup::{LoadFlags, Overrides, Setup};
+use tspvc_controller::setup::{Overrides, Setup};
 use tspvc_controller::topp::Scheme;
 
 /// Options shared by the commands that plan: the setup file, and flags that override it (each under the
@@ -191,7 +191,8 @@ impl PlanArgs {
     {
         let config = self.config.as_deref();
         let setup = super::build_setup(config, o.clone(), scenario, has_plant)?;
-        if !set_load(&mut o, &setup, &self.payload.flags()?)? {
+        let load = self.payload.flags()?;
+        if load.is_empty() || !load.set_model_load(&mut o, &setup, &nominal(&setup)?)? {
             return Ok((setup, o));
         }
         Ok((
@@ -199,19 +200,6 @@ impl PlanArgs {
             o,
         ))
     }
-}
-
-/// Puts the load of the flags (on the load in force of `setup`) under `model.payload`; false when the flags
-/// give none.
-pub fn set_load<P, R>(
-    o: &mut Overrides,
-    setup: &Setup<P, R>,
-    flags: &LoadFlags,
-) -> Result<bool, CliError> {
-    if flags.is_empty() {
-        return Ok(false);
-    }
-    Ok(flags.set_model_load(o, setup, &nominal(setup)?)?)
 }
 
 /// The nominal robot of a setup: its model file, or the bundled Panda.

@@ -5,6 +5,21 @@
 
 #![allow(dead_code)]
 
+use serde::de::DeserializeOwned;
+use tspvc_controller::setup::{Overrides, Setup, SetupError, SetupFile};
+
+/// `text` read as the tools read a setup file: parsed (file names relative to a folder that does not exist),
+/// then built without overrides.
+pub fn read_setup<P, R>(text: &str) -> Result<Setup<P, R>, SetupError>
+where
+    P: DeserializeOwned + Default,
+    R: DeserializeOwned + Default,
+{
+    let base = std::path::Path::new("/nonexistent/tspvc-fuzz");
+    let file = SetupFile::parse::<P, R>(text, "fuzz.toml", Some(base))?;
+    Setup::build(Some(&file), &Overrides::new())
+}
+
 /// The controller's model: the paper's 1.05 lengths, the Panda's flange-to-TCP offset.
 pub const MODEL: &str = "[model]
 length_scale = 1.05

@@ -29,13 +29,6 @@ pub enum TcpSource {
 pub struct ControllerArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Lockstep plant (default): every state must answer the previous command; a gap is out of sequence.
-    #[arg(long, conflicts_with = "realtime")]
-    pub lockstep: bool,
-    /// Realtime plant: step on the newest state; skipped states are counted. The 1 kHz work runs on a
-    /// real-time thread (see --rt-priority, --cpu).
-    #[arg(long)]
-    pub realtime: bool,
     #[command(flatten)]
     pub rt: crate::rt::RtArgs,
     /// Setup file (TOML: [model], [path], [plan], [controller], as `tspvc run --config`); the options

@@ -186,14 +186,14 @@ fn drive(
     let cfg = s.cfg();
     let (tx, rx) = mpsc::channel::<Inbox>();
     let slots = Arc::new(StateSlots::new());
-    let sink = if a.realtime {
+    let sink = if a.rt.realtime {
         Sink::Slots(slots.clone())
     } else {
         Sink::Channel(tx)
     };
     let subs = Subscriptions::declare(session, &keys, sink)?;
     let mut out = publishers(session, &keys)?;
-    if a.realtime {
+    if a.rt.realtime {
         out.handoff = Some(Handoff::default());
     }
     let names = s.plan.model.joint_names();
@@ -217,7 +217,7 @@ fn drive(
         scheduling: None,
     };
     let reader;
-    let rx: &dyn Source = if a.realtime {
+    let rx: &dyn Source = if a.rt.realtime {
         reader = SlotReader::new(&slots);
         &reader
     } else {
@@ -227,13 +227,13 @@ fn drive(
         session,
         keys: &keys,
         rx,
-        slots: a.realtime.then_some(&*slots),
+        slots: a.rt.realtime.then_some(&*slots),
         stop,
         model: &s.plan.model,
         names: &names,
         startup_timeout: Duration::from_secs_f64(a.startup_timeout),
     };
-    let r = if a.realtime {
+    let r = if a.rt.realtime {
         // The 1 kHz work on this thread, switched to real time; the publisher on a thread of its own.
         let sched = rt::enter(&a.rt, NODE);
         eprintln!("{NODE}: 1 kHz thread: {}", sched.line());
@@ -313,7 +313,7 @@ fn control(
     let mut data = Data::new();
     let state_timeout = Duration::from_secs_f64(a.state_timeout_ms * 1e-3);
     let dt_ns = (cfg.dt * 1e9).round() as i64;
-    let lockstep = !a.realtime;
+    let lockstep = !a.rt.realtime;
     out.status(
         "starting",
         "asking the plant for a reset to the planned start",

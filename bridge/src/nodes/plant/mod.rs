@@ -50,12 +50,6 @@ pub(crate) const STATUS_PERIOD: Duration = Duration::from_millis(100);
 pub struct PlantArgs {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// One step per command (deterministic; the default).
-    #[arg(long, conflicts_with = "realtime")]
-    pub lockstep: bool,
-    /// One step per millisecond of wall clock, the latest command held.
-    #[arg(long)]
-    pub realtime: bool,
     /// The robot: a model file (TOML, a URDF, or a TOML file for a URDF); the bundled Panda when absent. The
     /// JointState names are its joint names.
     #[arg(long, value_name = "FILE")]
@@ -376,7 +370,7 @@ fn nominal_of(a: &PlantArgs) -> Result<Model, NodeError> {
 
 /// Runs the plant node until `stop` (SIGINT) or `--duration`; prints the summary JSON on stdout.
 pub fn run(a: &PlantArgs, stop: &AtomicBool) -> Result<PlantStatus, NodeError> {
-    let mode = if a.realtime {
+    let mode = if a.rt.realtime {
         Mode::Realtime
     } else {
         Mode::Lockstep
