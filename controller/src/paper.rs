@@ -179,85 +179,34 @@ const fn row(v: [f64; 6], k_gamma: Option<f64>, k_q: Option<f64>, d_q: f64) -> P
     }
 }
 
-/// Table I: rows C1, C2, C3 without PVC, then with PVC.
-const TABLE_I: [PaperRow; 6] = [
-    row(
-        [11.792, 0.078, 37.852, 0.210, 0.586, 0.0],
-        None,
-        Some(100.0),
-        20.0,
-    ),
-    row([1.136, 0.024, 3.349, 0.074, 0.586, 0.0], None, None, 100.0),
-    row(
-        [30.468, 0.393, 69.540, 0.882, 0.586, 0.0],
-        None,
-        Some(100.0),
-        20.0,
-    ),
-    row(
-        [24.686, 0.260, 70.016, 0.579, 0.767, 0.309],
-        Some(3000.0),
-        Some(100.0),
-        20.0,
-    ),
-    row(
-        [0.562, 0.003, 0.871, 0.006, 0.642, 0.096],
-        Some(750.0),
-        None,
-        100.0,
-    ),
-    row(
-        [0.598, 0.004, 0.995, 0.007, 0.625, 0.067],
-        Some(12.0),
-        Some(100.0),
-        20.0,
-    ),
-];
-
-/// Table II, same order.
-const TABLE_II: [PaperRow; 6] = [
-    row(
-        [8.732, 0.100, 23.757, 0.236, 0.586, 0.0],
-        None,
-        Some(100.0),
-        20.0,
-    ),
-    row([2.504, 0.067, 7.696, 0.193, 0.586, 0.0], None, None, 100.0),
-    row(
-        [22.373, 0.317, 54.840, 0.748, 0.559, 0.0],
-        None,
-        Some(100.0),
-        20.0,
-    ),
-    row(
-        [26.252, 0.283, 72.520, 0.620, 0.779, 0.329],
-        Some(3000.0),
-        Some(100.0),
-        20.0,
-    ),
-    row(
-        [0.648, 0.004, 0.996, 0.006, 0.674, 0.150],
-        Some(2200.0),
-        None,
-        100.0,
-    ),
-    row(
-        [0.677, 0.004, 1.073, 0.007, 0.669, 0.142],
-        Some(12.0),
-        Some(100.0),
-        20.0,
-    ),
+/// The results of Table I and Table II side by side, in the paper's row order: Controllers 1, 2, 3
+/// without PVC, then with PVC; each row [RMSE position (mm), RMSE angle (rad), e_max position (mm), e_max
+/// angle (rad), T (s), ΔP], Table I's then Table II's. The gains of the rows are [`nullspace_gains`]' and
+/// [`k_gamma`]'s.
+#[rustfmt::skip]
+const TABLES_I_II: [[[f64; 6]; 2]; 6] = [
+    [[11.792, 0.078, 37.852, 0.210, 0.586, 0.0], [8.732, 0.100, 23.757, 0.236, 0.586, 0.0]],
+    [[1.136, 0.024, 3.349, 0.074, 0.586, 0.0], [2.504, 0.067, 7.696, 0.193, 0.586, 0.0]],
+    [[30.468, 0.393, 69.540, 0.882, 0.586, 0.0], [22.373, 0.317, 54.840, 0.748, 0.559, 0.0]],
+    [[24.686, 0.260, 70.016, 0.579, 0.767, 0.309], [26.252, 0.283, 72.520, 0.620, 0.779, 0.329]],
+    [[0.562, 0.003, 0.871, 0.006, 0.642, 0.096], [0.648, 0.004, 0.996, 0.006, 0.674, 0.150]],
+    [[0.598, 0.004, 0.995, 0.007, 0.625, 0.067], [0.677, 0.004, 1.073, 0.007, 0.669, 0.142]],
 ];
 
 /// The published row of `scenario` (Table I or II), controller 1..3, with or without PVC.
 pub fn published_row(scenario: &Scenario, controller: u8, pvc: bool) -> Option<PaperRow> {
-    let table = match scenario.number {
-        1 => &TABLE_I,
-        2 => &TABLE_II,
-        _ => return None,
-    };
-    let c = (controller as usize).checked_sub(1).filter(|&c| c < 3)?;
-    Some(table[c + if pvc { 3 } else { 0 }])
+    let table = (scenario.number as usize)
+        .checked_sub(1)
+        .filter(|&t| t < 2)?;
+    let nullspace = Nullspace::try_from(controller).ok()?;
+    let (k_q, d_q) = nullspace_gains(nullspace);
+    let results = TABLES_I_II[controller as usize - 1 + if pvc { 3 } else { 0 }][table];
+    Some(row(
+        results,
+        pvc.then(|| scenario.k_gamma(nullspace)),
+        (nullspace != Nullspace::Damping).then_some(k_q),
+        d_q,
+    ))
 }
 
 /// The experiment of §VII (Table III): the Controllers 1–3 + PVC rows measured on the real Panda with a

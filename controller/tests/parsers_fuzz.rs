@@ -16,7 +16,7 @@ mod setup_seeds;
 mod text_fuzz;
 
 use nalgebra::{Matrix3, Vector3};
-use setup_seeds::{paper_setup, read_setup, setup_fragments, CONTROLLER_ONLY};
+use setup_seeds::{fuzz_setup, paper_setup, CONTROLLER_ONLY};
 use text_fuzz::{fuzz, Outcome, CASES};
 use tspvc_controller::config::{ConfigError, ControllerConfig};
 use tspvc_controller::model::urdf::{self, UrdfOptions, UrdfOverlay};
@@ -585,16 +585,13 @@ fn the_path_file_parser_survives_any_input() {
 #[test]
 fn the_setup_file_parser_survives_any_input() {
     let panda = Model::panda();
-    fuzz(
+    fuzz_setup::<NoTable, NoTable>(
         "setup",
         &setup_seeds(),
-        &setup_fragments(OWN_SETUP_FRAGMENTS),
-        CASES,
+        OWN_SETUP_FRAGMENTS,
         31,
-        &|text| match read_setup::<NoTable, NoTable>(text) {
-            Ok(s) => check_setup(&s, &panda),
-            Err(e) => setup_error(&e),
-        },
+        &|s| check_setup(s, &panda),
+        &setup_error,
     );
 }
 

@@ -10,8 +10,8 @@ mod setup_seeds;
 #[path = "../../controller/tests/common/text_fuzz.rs"]
 mod text_fuzz;
 
-use setup_seeds::{paper_setup, read_setup, setup_fragments, HAND};
-use text_fuzz::{fuzz, Outcome, CASES};
+use setup_seeds::{fuzz_setup, paper_setup, HAND};
+use text_fuzz::Outcome;
 use tspvc_controller::model::{gravity, Data, Model};
 use tspvc_controller::setup::{Setup, SetupError};
 use tspvc_plant_sim::plant::{Plant, PlantConfig, PlantError};
@@ -159,16 +159,13 @@ const OWN_FRAGMENTS: &[&str] = &[
 #[test]
 fn the_run_setup_file_survives_any_input() {
     let panda = Model::panda();
-    fuzz(
+    fuzz_setup::<PlantConfig, RunLimits>(
         "run setup",
         &seeds(),
-        &setup_fragments(OWN_FRAGMENTS),
-        CASES,
+        OWN_FRAGMENTS,
         71,
-        &|text| match read_setup::<PlantConfig, RunLimits>(text) {
-            Ok(s) => check(&s, &panda),
-            Err(e) => setup_error(&e),
-        },
+        &|s| check(s, &panda),
+        &setup_error,
     );
 }
 

@@ -1,10 +1,12 @@
 //! The setup-file texts the setup fuzz targets start from (`controller/tests/parsers_fuzz.rs`,
 //! `fmu/tests/config_fuzz.rs`, `plant-sim/tests/run_setup_fuzz.rs`, which include this file): the paper's
-//! setting table by table, and the fragments every setup target gets inserted. Each target adds the tables
-//! and fragments of its own reader.
+//! setting table by table, the fragments every setup target gets inserted, and the loop of a setup reader's
+//! target. Each target adds the tables and fragments of its own reader; it includes `text_fuzz.rs` beside
+//! this file.
 
 #![allow(dead_code)]
 
+use super::text_fuzz::{fuzz, Outcome, Report, CASES};
 use serde::de::DeserializeOwned;
 use tspvc_controller::setup::{Overrides, Setup, SetupError, SetupFile};
 
@@ -62,6 +64,27 @@ pub const CONTROLLER_ONLY: &str = "[controller]\ncontroller = 1\nk_gamma = 3000.
 /// [`CONTROLLER`] and `rest` (more keys of `[controller]`, then other tables).
 pub fn paper_setup(comment: &str, plan: &str, rest: &str) -> String {
     format!("# {comment}\n{MODEL}{HAND}{CIRCLE}\n{plan}{CONTROLLER}{rest}")
+}
+
+/// A setup reader's fuzz target: mutations of `seeds` with the common and the reader's `own` fragments, each
+/// read with [`read_setup`]; a setup built is judged by `check`, a refusal by `refused`.
+pub fn fuzz_setup<P, R>(
+    name: &str,
+    seeds: &[String],
+    own: &[&'static str],
+    seed: u64,
+    check: &dyn Fn(&Setup<P, R>) -> Outcome,
+    refused: &dyn Fn(&SetupError) -> Outcome,
+) -> Report
+where
+    P: DeserializeOwned + Default,
+    R: DeserializeOwned + Default,
+{
+    let run = |text: &str| match read_setup::<P, R>(text) {
+        Ok(s) => check(&s),
+        Err(e) => refused(&e),
+    };
+    fuzz(name, seeds, &setup_fragments(own), CASES, seed, &run)
 }
 
 /// Table headers and values every setup reader must refuse or take.

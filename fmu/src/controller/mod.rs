@@ -86,7 +86,9 @@ impl FmuModel for ControllerFmu {
 
     fn new() -> Self {
         let mut inputs = [0.0; IN_LEN];
-        inputs[IN_QUAT] = 1.0;
+        for inp in &variables::INPUTS {
+            inputs[inp.offset..inp.offset + inp.start.len()].copy_from_slice(inp.start);
+        }
         ControllerFmu {
             params: Parameters::default(),
             inputs,

@@ -75,6 +75,44 @@ pub const IN_VE: usize = IN_QUAT + 4;
 pub const IN_WE: usize = IN_VE + 3;
 pub const IN_LEN: usize = IN_WE + 3;
 
+/// One input vector of the measurement: its variables `name[1]` .. `name[n]` at `offset` of the
+/// measurement vector, with their attributes, start values (the measurement before the first set; `n` of
+/// them) and description.
+pub struct Input {
+    pub name: &'static str,
+    pub offset: usize,
+    pub start: &'static [f64],
+    pub attrs: Attrs,
+    pub desc: &'static str,
+}
+
+const fn input(
+    name: &'static str,
+    offset: usize,
+    start: &'static [f64],
+    attrs: Attrs,
+    desc: &'static str,
+) -> Input {
+    Input {
+        name,
+        offset,
+        start,
+        attrs,
+        desc,
+    }
+}
+
+/// The inputs in the measurement vector's order: the robot at rest, the TCP orientation the identity.
+#[rustfmt::skip]
+pub const INPUTS: [Input; 6] = [
+    input("q", IN_Q, &[0.0; NJ], INPUT.unit("rad"), "Measured joint position"),
+    input("dq", IN_DQ, &[0.0; NJ], INPUT.unit("rad/s"), "Measured joint velocity"),
+    input("p_e", IN_PE, &[0.0; 3], INPUT.unit("m"), "Measured TCP position, base frame"),
+    input("quat_e", IN_QUAT, &[1.0, 0.0, 0.0, 0.0], INPUT, "Measured TCP orientation, unit quaternion w, x, y, z"),
+    input("v_e", IN_VE, &[0.0; 3], INPUT.unit("m/s"), "Measured TCP linear velocity, base frame"),
+    input("w_e", IN_WE, &[0.0; 3], INPUT.unit("rad/s"), "Measured TCP angular velocity, base frame"),
+];
+
 /// The setup key of each parameter that is one: `fmi2Set*` of the parameter is `Overrides::set(key, value)`
 /// and a get shows the value in force there. The one place a parameter meets the setup: a new parameter
 /// is a [`Key`], an entry of [`table`] and a line here.
@@ -402,55 +440,18 @@ pub fn table() -> Vec<Variable<Key>> {
         None,
         "Planned start configuration, for initialising a plant",
     )
-    .reals(
-        "q",
-        NJ,
-        |i| Key::In(IN_Q + i),
-        INPUT.unit("rad"),
-        Some(&[0.0; NJ]),
-        "Measured joint position",
-    )
-    .reals(
-        "dq",
-        NJ,
-        |i| Key::In(IN_DQ + i),
-        INPUT.unit("rad/s"),
-        Some(&[0.0; NJ]),
-        "Measured joint velocity",
-    )
-    .reals(
-        "p_e",
-        3,
-        |i| Key::In(IN_PE + i),
-        INPUT.unit("m"),
-        Some(&[0.0; 3]),
-        "Measured TCP position, base frame",
-    )
-    .reals(
-        "quat_e",
-        4,
-        |i| Key::In(IN_QUAT + i),
-        INPUT,
-        Some(&[1.0, 0.0, 0.0, 0.0]),
-        "Measured TCP orientation, unit quaternion w, x, y, z",
-    )
-    .reals(
-        "v_e",
-        3,
-        |i| Key::In(IN_VE + i),
-        INPUT.unit("m/s"),
-        Some(&[0.0; 3]),
-        "Measured TCP linear velocity, base frame",
-    )
-    .reals(
-        "w_e",
-        3,
-        |i| Key::In(IN_WE + i),
-        INPUT.unit("rad/s"),
-        Some(&[0.0; 3]),
-        "Measured TCP angular velocity, base frame",
-    )
-    .reals(
+    ;
+    for inp in &INPUTS {
+        t.reals(
+            inp.name,
+            inp.start.len(),
+            |i| Key::In(inp.offset + i),
+            inp.attrs,
+            Some(inp.start),
+            inp.desc,
+        );
+    }
+    t.reals(
         "tau",
         NJ,
         Key::Tau,
@@ -458,7 +459,13 @@ pub fn table() -> Vec<Variable<Key>> {
         None,
         "Commanded joint torque, held over the step; always inside the model's limits",
     )
-    .real("s", Key::S, OUTPUT_DISCRETE, None, "Path parameter s at the step start")
+    .real(
+        "s",
+        Key::S,
+        OUTPUT_DISCRETE,
+        None,
+        "Path parameter s at the step start",
+    )
     .real(
         "s_dot",
         Key::SDot,
