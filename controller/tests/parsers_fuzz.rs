@@ -322,13 +322,7 @@ v = [0.0, 1.0, 0.0]
 orientation = [{ axis = "x", deg = 180 }, { axis = "x", deg = 45 }]   # R_d, constant
 "#;
     let xarm = include_str!("../../examples/xarm7/path.toml");
-    let line = r#"[path]
-type = "line"
-from = [0.4, -0.1, 0.3]
-to = [0.5, 0.2, 0.4]
-orientation = [{ axis = "x", deg = 180 }]
-orientation_to = [{ axis = "x", deg = 180 }, { axis = "z", rad = 0.5 }]
-"#;
+    let line = include_str!("data/line.toml");
     // The four poses of the path tests, and a fifth with a rotation matrix.
     let poses = format!(
         "{}[[path.pose]]\nposition = [0.4, 0.05, 0.4]\n\

@@ -71,14 +71,7 @@ fn the_paper_circle_has_the_papers_geometry() {
 
 #[test]
 fn line_and_pose_list_paths_have_consistent_derivatives() {
-    let text = r#"
-        [path]
-        type = "line"
-        from = [0.4, -0.1, 0.3]
-        to = [0.5, 0.2, 0.4]
-        orientation = [{ axis = "x", deg = 180 }]
-        orientation_to = [{ axis = "x", deg = 180 }, { axis = "z", deg = 30 }]
-    "#;
+    let text = include_str!("data/line.toml");
     let line = built_and_checked(text, "line.toml", 1e-7);
     assert!((line.eval(1.0).p - Vector3::new(0.5, 0.2, 0.4)).norm() < 1e-15);
     let text = include_str!("data/poses.toml");
