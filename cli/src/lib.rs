@@ -75,16 +75,19 @@ pub fn load_flags(
 #[derive(Args, Clone, Debug, Default)]
 pub struct LoadArgs {
     /// End-effector load file (a [payload] table, e.g. controller/models/franka_hand.toml)
-    /// [model.payload; the plant node's: plant.payload].
+    /// [model.payload; plant.payload on the plant node].
     #[arg(long = "payload", value_name = "FILE")]
     pub file: Option<PathBuf>,
-    /// Load mass (kg); replaces that part of the load in force [.payload.mass].
+    /// Load mass (kg); replaces that part of the load in force [model.payload.mass; plant.payload.mass on
+    /// the plant node].
     #[arg(long = "payload-mass", allow_hyphen_values = true, value_name = "KG")]
     pub mass: Option<f64>,
-    /// Load centre of mass in the flange frame, x,y,z (m) [.payload.com].
+    /// Load centre of mass in the flange frame, x,y,z (m) [model.payload.com; plant.payload.com on the
+    /// plant node].
     #[arg(long = "payload-com", allow_hyphen_values = true, value_name = "X,Y,Z")]
     pub com: Option<String>,
-    /// Load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2) [.payload.inertia].
+    /// Load inertia about its centre of mass, flange axes: xx,xy,xz,yy,yz,zz (kg m^2)
+    /// [model.payload.inertia; plant.payload.inertia on the plant node].
     #[arg(
         long = "payload-inertia",
         allow_hyphen_values = true,

@@ -11,7 +11,7 @@ use std::sync::Arc;
 use tspvc_cli::{load_flags, positive, BehaviourArgs, LawArgs};
 use tspvc_controller::config::InfeasiblePolicy;
 use tspvc_controller::controller::LoadIdentification;
-use tspvc_controller::model::PayloadDescription;
+use tspvc_controller::model::describe_load;
 use tspvc_controller::setup::Setup;
 use tspvc_plant_sim::plant::PlantConfig;
 use tspvc_plant_sim::run::{run, RunLimits};
@@ -144,17 +144,6 @@ pub fn settings(a: &RunArgs) -> Result<RunSetup, CliError> {
     };
     o.set_serialized("plant.payload", &flags.on(base)?)?;
     Ok(a.plan.build(o, Some(a.scenario.unwrap_or(1)), true)?.0)
-}
-
-/// "no load" or "0.76 kg at (x, y, z) m".
-pub fn describe_load(p: Option<&PayloadDescription>) -> String {
-    match p {
-        Some(p) if p.mass > 0.0 => format!(
-            "{:.3} kg at ({:.4}, {:.4}, {:.4}) m",
-            p.mass, p.com[0], p.com[1], p.com[2]
-        ),
-        _ => "no load".into(),
-    }
 }
 
 pub fn run_cmd(a: &RunArgs) -> Result<(), CliError> {

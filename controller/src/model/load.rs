@@ -10,6 +10,18 @@ use super::{rot_x, rot_y, rot_z, InertiaEntries, Link, Pose};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// "no load", or "0.760 kg at (x, y, z) m" (the centre of mass in the flange frame): a load on one line, for
+/// a log.
+pub fn describe_load(p: Option<&PayloadDescription>) -> String {
+    match p {
+        Some(p) if p.mass > 0.0 => format!(
+            "{:.3} kg at ({:.4}, {:.4}, {:.4}) m",
+            p.mass, p.com[0], p.com[1], p.com[2]
+        ),
+        _ => "no load".into(),
+    }
+}
+
 /// An end-effector load fixed to the flange (the model file's `[payload]` table).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

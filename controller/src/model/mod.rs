@@ -31,7 +31,7 @@ pub use dynamics::{
 pub use kinematics::{
     forward_kinematics, tcp_jacobian, tcp_jdot_qdot, tcp_kinematics, Pose, TcpKinematics,
 };
-pub use load::{PayloadDescription, TcpDescription};
+pub use load::{describe_load, PayloadDescription, TcpDescription};
 pub(crate) use placement::{axis_frame, FixedRotation};
 pub use placement::{rot_x, rot_y, rot_z};
 
