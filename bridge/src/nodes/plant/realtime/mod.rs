@@ -96,6 +96,15 @@ impl Shared {
         self.received.fetch_add(1, Ordering::Relaxed);
         self.command.write(bytes, &ns.to_le_bytes());
     }
+
+    pub fn published(&self) -> Published {
+        let n = |i: usize| self.published[i].load(Ordering::Relaxed);
+        Published {
+            joint_states: n(0),
+            tcp_pose: n(1),
+            tcp_twist: n(2),
+        }
+    }
 }
 
 impl Default for Shared {
@@ -120,17 +129,6 @@ pub struct Published {
     pub joint_states: u64,
     pub tcp_pose: u64,
     pub tcp_twist: u64,
-}
-
-impl Shared {
-    pub fn published(&self) -> Published {
-        let n = |i: usize| self.published[i].load(Ordering::Relaxed);
-        Published {
-            joint_states: n(0),
-            tcp_pose: n(1),
-            tcp_twist: n(2),
-        }
-    }
 }
 
 /// The counters of the realtime rules, beside the plant's.
