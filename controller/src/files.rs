@@ -106,6 +106,27 @@ where
     )
 }
 
+/// The largest file the readers take (bytes): far beyond any model, URDF, path or setup file, and a bound
+/// on what a special file (`/dev/zero`, a pipe) can make a reader hold.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
+/// The text of the file at `path`, of at most [`MAX_FILE_BYTES`]; a larger file (or an endless one) is an
+/// error of kind `InvalidData` that says so, as is one that is not UTF-8.
+pub fn read_text_file(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(MAX_FILE_BYTES + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > MAX_FILE_BYTES {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("larger than {} MiB", MAX_FILE_BYTES >> 20),
+        ));
+    }
+    Ok(text)
+}
+
 /// The name of a file as the errors show it (`path.display()`) and its text; a read that fails is
 /// `err(name, the io error)`.
 fn read_text<E>(
@@ -114,8 +135,43 @@ fn read_text<E>(
 ) -> Result<(String, String), E> {
     let path = path.as_ref();
     let file = path.display().to_string();
-    match std::fs::read_to_string(path) {
+    match read_text_file(path) {
         Ok(text) => Ok((file, text)),
         Err(e) => Err(err(file, e)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An endless file (`/dev/zero`) and an oversized one are refused with a size error, not read to the
+    /// end of memory; a file at the limit is read.
+    #[test]
+    fn a_file_beyond_the_size_limit_is_an_error() {
+        if Path::new("/dev/zero").exists() {
+            let e = read_text_file(Path::new("/dev/zero")).unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+            assert!(e.to_string().contains("larger than 16 MiB"), "{e}");
+            let e = read_setup::<crate::setup::NoTable, crate::setup::NoTable>("/dev/zero")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
+        }
+        let dir = std::env::temp_dir().join(format!("tspvc-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let at_limit = dir.join("at_limit.toml");
+        std::fs::write(&at_limit, vec![b'#'; MAX_FILE_BYTES as usize]).unwrap();
+        assert_eq!(
+            read_text_file(&at_limit).unwrap().len() as u64,
+            MAX_FILE_BYTES
+        );
+        let over = dir.join("over.toml");
+        std::fs::write(&over, vec![b'#'; MAX_FILE_BYTES as usize + 1]).unwrap();
+        let e = read_path(&over).unwrap_err();
+        let cause = std::error::Error::source(&e).map(|c| c.to_string());
+        assert!(e.to_string().contains("over.toml"), "{e}");
+        assert_eq!(cause.as_deref(), Some("larger than 16 MiB"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -63,7 +63,8 @@ fn fmu_error(e: &FmuError) -> Outcome {
     Outcome::Rejected(m)
 }
 
-/// Paths the cases must not name: devices and kernel files (reading `/dev/zero` never ends).
+/// Paths the cases must not name: devices and kernel files (the readers stop after 16 MiB, but `/dev/zero`
+/// would cost that much per case; `regression_an_endless_config_file_is_refused` checks it once).
 fn is_special(p: &str) -> bool {
     p.starts_with("/proc")
         || p.starts_with("/sys")
@@ -425,4 +426,30 @@ fn regression_a_huge_plan_size_in_the_config_file_is_a_named_error() {
         assert!(e.contains(key) && e.contains("at most"), "{text}: {e}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `config = "/dev/zero"` (noted as a gap by the fuzz target, which keeps clear of special files) read
+/// without end: the setup file is read up to `tspvc_controller::files::MAX_FILE_BYTES` and refused beyond,
+/// naming the file, and the instance keeps its setup.
+#[test]
+fn regression_an_endless_config_file_is_refused() {
+    if !Path::new("/dev/zero").exists() {
+        return;
+    }
+    let log = Logger::silent();
+    let ctx = Ctx {
+        log: &log,
+        resources: None,
+        state: State::Instantiated,
+    };
+    let mut fmu = ControllerFmu::new();
+    let e = fmu
+        .set_string(Key::Config, "/dev/zero", &ctx)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("/dev/zero") && e.contains("larger than 16 MiB"),
+        "{e}"
+    );
+    assert_eq!(fmu.get_string(Key::Config, &ctx).unwrap(), "");
 }

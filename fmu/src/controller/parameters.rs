@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use toml::Value;
 use tspvc_controller::config::ControllerConfig;
+use tspvc_controller::files;
 use tspvc_controller::model::Model;
 use tspvc_controller::paper;
 use tspvc_controller::path::PathDescription;
@@ -68,7 +69,7 @@ impl Parameters {
                 .ok_or_else(|| FmuError::ConfigRelative(v.to_owned()))?
                 .join(p)
         };
-        let text = std::fs::read_to_string(&path).map_err(|source| FmuError::ConfigUnreadable {
+        let text = files::read_text_file(&path).map_err(|source| FmuError::ConfigUnreadable {
             path: path.clone(),
             source,
         })?;
