@@ -38,6 +38,25 @@ pub fn positive(flag: &str, v: f64) -> Result<f64, UsageError> {
     }
 }
 
+/// `v` when it is finite and not negative; otherwise an error naming `flag`.
+pub fn non_negative(flag: &str, v: f64) -> Result<f64, UsageError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(usage(
+            flag,
+            format!("must be a finite non-negative number, got {v}"),
+        ))
+    }
+}
+
+/// `--controller N` as the override `controller.controller`, N checked (1, 2 or 3).
+pub fn set_controller(o: &mut Overrides, n: u8) -> Result<(), UsageError> {
+    let c = Nullspace::try_from(n).map_err(|e| usage("--controller", e))?;
+    o.set("controller.controller", c.number() as i64);
+    Ok(())
+}
+
 /// An error and its causes on one line (`message: cause: cause`), a cause whose text the message already
 /// holds left out, newlines folded.
 pub fn one_line(e: &dyn std::error::Error) -> String {
@@ -138,8 +157,7 @@ impl LawArgs {
     /// Sets the overrides of the options given; `--controller` is checked here, so that its error names it.
     pub fn set(&self, o: &mut Overrides) -> Result<(), UsageError> {
         if let Some(n) = self.controller {
-            let c = Nullspace::try_from(n).map_err(|e| usage("--controller", e))?;
-            o.set("controller.controller", c.number() as i64);
+            set_controller(o, n)?;
         }
         if let Some(v) = self.pvc {
             o.set("controller.pvc", v);
@@ -286,5 +304,10 @@ mod tests {
             "--mass-scale: must be a finite positive number, got 0"
         );
         assert_eq!(positive("--mass-scale", 1.1), Ok(1.1));
+        assert_eq!(
+            non_negative("--dq-noise", -0.5).unwrap_err().to_string(),
+            "--dq-noise: must be a finite non-negative number, got -0.5"
+        );
+        assert_eq!(non_negative("--dq-noise", 0.0), Ok(0.0));
     }
 }

@@ -113,18 +113,17 @@ pub const MAX_FILE_BYTES: u64 = 16 << 20;
 /// The text of the file at `path`, of at most [`MAX_FILE_BYTES`]; a larger file (or an endless one) is an
 /// error of kind `InvalidData` that says so, as is one that is not UTF-8.
 pub fn read_text_file(path: &Path) -> std::io::Result<String> {
-    use std::io::Read;
-    let mut text = String::new();
+    use std::io::{Error, ErrorKind, Read};
+    let mut bytes = Vec::new();
     std::fs::File::open(path)?
         .take(MAX_FILE_BYTES + 1)
-        .read_to_string(&mut text)?;
-    if text.len() as u64 > MAX_FILE_BYTES {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            format!("larger than {} MiB", MAX_FILE_BYTES >> 20),
-        ));
+        .read_to_end(&mut bytes)?;
+    // The size first: a cut through a multi-byte character at the limit is not the file's fault.
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        let msg = format!("larger than {} MiB", MAX_FILE_BYTES >> 20);
+        return Err(Error::new(ErrorKind::InvalidData, msg));
     }
-    Ok(text)
+    String::from_utf8(bytes).map_err(|e| Error::new(ErrorKind::InvalidData, e))
 }
 
 /// The name of a file as the errors show it (`path.display()`) and its text; a read that fails is
@@ -166,6 +165,11 @@ mod tests {
             read_text_file(&at_limit).unwrap().len() as u64,
             MAX_FILE_BYTES
         );
+        let latin1 = dir.join("latin1.toml");
+        std::fs::write(&latin1, b"name = \"caf\xe9\"\n").unwrap();
+        let e = read_text_file(&latin1).unwrap_err();
+        assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+        assert!(e.to_string().contains("utf-8"), "{e}");
         let over = dir.join("over.toml");
         std::fs::write(&over, vec![b'#'; MAX_FILE_BYTES as usize + 1]).unwrap();
         let e = read_path(&over).unwrap_err();

@@ -31,7 +31,7 @@ pub fn run(a: &ExperimentArgs) -> Result<(), super::CliError> {
     let job = a.job.job()?;
     let d = ExperimentOptions::default();
     let dq_noise = a.dq_noise.unwrap_or(d.dq_noise);
-    super::check_non_negative("--dq-noise", dq_noise)?;
+    tspvc_cli::non_negative("--dq-noise", dq_noise)?;
     let opts = ExperimentOptions {
         job,
         k_gamma: a.k_gamma,

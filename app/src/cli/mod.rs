@@ -17,7 +17,7 @@ use crate::artifacts::ArtifactError;
 use crate::job::JobError;
 use crate::plots::PlotError;
 use serde::de::DeserializeOwned;
-use tspvc_controller::config::{ConfigError, Nullspace};
+use tspvc_controller::config::ConfigError;
 use tspvc_controller::files;
 use tspvc_controller::model::{Model, ModelError, Vector7};
 use tspvc_controller::paper::{Scenario, UnknownScenario};
@@ -151,17 +151,6 @@ pub fn parse_joint_vector(arg: &str, text: &str) -> Result<Vector7, CliError> {
     parse_joints(text).map_err(|e| usage(format!("{arg}: {e}")))
 }
 
-/// Checks a finite non-negative number.
-pub fn check_non_negative(arg: &str, v: f64) -> Result<f64, CliError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(usage(format!(
-            "{arg}: must be a finite non-negative number, got {v}"
-        )))
-    }
-}
-
 /// Loads the model file (or the bundled Panda) and applies the perturbation.
 pub fn load_model(
     file: Option<&std::path::Path>,
@@ -210,13 +199,4 @@ where
         Scenario::by_number(n)?.fill(file.as_ref(), &mut overrides, has_plant);
     }
     Ok(Setup::build(file.as_ref(), &overrides)?)
-}
-
-/// `--controller N` as an override.
-pub fn set_controller(o: &mut Overrides, n: Option<u8>) -> Result<(), CliError> {
-    if let Some(n) = n {
-        let c = Nullspace::try_from(n).map_err(|e| usage(format!("--controller: {e}")))?;
-        o.set("controller.controller", c.number() as i64);
-    }
-    Ok(())
 }

@@ -165,7 +165,7 @@ impl PlanArgs {
             ("--torque-margin", "plan.torque_margin", self.torque_margin),
         ] {
             if let Some(v) = v {
-                o.set(key, super::check_non_negative(arg, v)?);
+                o.set(key, tspvc_cli::non_negative(arg, v)?);
             }
         }
         Ok(o)

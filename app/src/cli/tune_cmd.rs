@@ -40,7 +40,7 @@ pub fn run(a: &TuneArgs) -> Result<(), CliError> {
         .unwrap_or_else(tspvc_plant_sim::parallel::default_threads)
         .max(1);
     let mut o = a.plan.overrides()?;
-    super::set_controller(&mut o, Some(a.controller))?;
+    tspvc_cli::set_controller(&mut o, a.controller)?;
     o.set("controller.pvc", true);
     o.set("controller.pvc_mode", a.pvc_mode.name());
     if let Some(v) = a.lookahead {
